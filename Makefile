@@ -1,0 +1,53 @@
+# hyperjax: `make test`, `make pretrain`, `make transfer DIR=-x`, `make sweep`, `make figures`.
+# Every target creates .venv if missing. On a machine that already has the dependencies (the
+# offline GPU machine) use `make <target> PY_RUN=python3` to skip the venv.
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+STAMP := $(VENV)/.installed
+PY_RUN ?= $(VENV)/bin/python
+DEPS := $(if $(filter $(VENV)/bin/python,$(PY_RUN)),$(STAMP),)
+
+# Options of `make pretrain` / `make transfer`, passed on when set.
+opt = $(if $(value $(1)),$(2) $(value $(1)),)
+COMMON = $(call opt,PRESET,--preset) $(call opt,SEEDS,--seeds) $(call opt,STEPS,--steps) \
+         $(call opt,OUT,--out) $(call opt,RESUME,--resume) $(call opt,CKPT_EVERY,--ckpt-every) \
+         $(if $(FORCE),--force,) $(if $(QUIET),--quiet,) $(ARGS)
+
+.PHONY: test pretrain transfer transfer-all sweep figures bench render clean
+
+$(STAMP): pyproject.toml
+	@test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/python -m pip install -q --upgrade pip
+	$(VENV)/bin/python -m pip install -q -e '.[test]'
+	@touch $(STAMP)
+
+test: $(DEPS)
+	$(PY_RUN) -m pytest -q tests
+
+pretrain: $(DEPS)
+	$(PY_RUN) -m hyperjax pretrain $(COMMON)
+
+transfer: $(DEPS)
+	$(PY_RUN) -m hyperjax transfer --dir '$(DIR)' $(call opt,METHOD,--method) $(call opt,LLP,--llp) \
+	  $(call opt,MOD,--modulation) $(call opt,LEVELS,--levels) $(COMMON)
+
+transfer-all: $(DEPS)
+	$(PY_RUN) -m hyperjax transfer --dir all $(if $(METHOD),--method $(METHOD),--method all) \
+	  $(call opt,LLP,--llp) $(COMMON)
+
+sweep: $(DEPS)
+	$(PY_RUN) experiments/sweep.py $(call opt,PRESET,--preset) $(call opt,SEEDS,--seeds) \
+	  $(call opt,STEPS,--steps) $(call opt,OUT,--out) $(ARGS)
+
+figures: $(DEPS)
+	$(PY_RUN) -m hyperjax figures $(call opt,RUNS,--runs) $(call opt,OUT,--out) $(ARGS)
+
+bench: $(DEPS)
+	$(PY_RUN) experiments/bench.py $(ARGS)
+
+render: $(DEPS)
+	$(PY_RUN) -m hyperjax render --run '$(RUN)' $(call opt,DIR,--dir) $(call opt,OUT,--out) $(ARGS)
+
+clean:
+	rm -rf .pytest_cache build *.egg-info

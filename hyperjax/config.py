@@ -1,0 +1,231 @@
+"""Configuration: one frozen dataclass (static shapes and loop lengths) plus the traced
+hyperparameters it yields (values that may be vmapped over), and the presets.
+
+Every field's ``doc`` metadata is the single source of the CLI's ``--help`` text.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, Optional, Tuple
+
+import jax.numpy as jnp
+from flax import struct
+
+from hyperjax.envs import ENV_NAMES, parse_direction, task_vector
+from hyperjax.modulation import MODULATIONS
+
+METHODS = ("hlp", "finetune", "scratch", "zeroshot")
+
+
+def _field(default, doc: str, traced: bool = False):
+  return dataclasses.field(default=default, metadata={"doc": doc, "traced": traced})
+
+
+@dataclasses.dataclass(frozen=True)
+class Config:
+  """Everything needed to rebuild the networks and repeat a run."""
+  # Task.
+  env: str = _field("ant", "environment: ant (MJX) or point (pure-JAX point mass)")
+  direction: Optional[str] = _field(None, "task direction: none for the source task (speed in any "
+                                    "direction), else +x, -x, +y, -y or degrees")
+  episode_length: int = _field(1000, "time limit of an episode in env steps")
+  contact_forces: bool = _field(False, "ant only: 111-dim Ant-v3 observation and contact cost")
+  # Budget and scale.
+  steps: int = _field(1_000_000, "total env steps of the training envs, warm-up included")
+  num_envs: int = _field(1024, "parallel training envs")
+  num_eval_envs: int = _field(16, "parallel evaluation envs: episodes per eval point")
+  eval_every: int = _field(1_024_000, "env steps between evaluations (a chunk); a chunk must hold "
+                           "a full episode: eval_every >= episode_length * num_envs")
+  warmup_steps: int = _field(65_536, "env steps of uniform random actions before learning")
+  buffer_size: int = _field(4_194_304, "replay capacity in transitions (per seed)")
+  batch_size: int = _field(8192, "transitions per gradient update")
+  updates_per_step: int = _field(8, "gradient updates per iteration (one step of all envs)")
+  policy_delay: int = _field(2, "critic updates per actor and target update (TD3's delay)")
+  n_step: int = _field(3, "length of the n-step return in the critic target (1: the paper's eq. 1)")
+  obs_norm: bool = _field(True, "normalise observations with running mean and variance")
+  layer_norm: bool = _field(True, "layer norm in every hidden layer of critics, actor and HLP")
+  actor_hidden: Tuple[int, ...] = _field((256, 256), "hidden layer widths of the actor (LLP)")
+  critic_hidden: Tuple[int, ...] = _field((512, 512), "hidden layer widths of each critic")
+  max_grad_norm: float = _field(0.0, "clip gradients to this global norm (0: off)")
+  # Traced hyperparameters (may be vmapped over).
+  actor_lr: float = _field(3e-4, "Adam learning rate of the actor (LLP or HLP)", True)
+  critic_lr: float = _field(3e-4, "Adam learning rate of the critics", True)
+  gamma: float = _field(0.99, "discount factor, in (0, 1)", True)
+  tau: float = _field(0.005, "Polyak rate of the target networks, in (0, 1]", True)
+  expl_noise: float = _field(0.1, "std of Gaussian exploration noise on the env action (largest)",
+                             True)
+  expl_noise_min: float = _field(-1.0, "smallest per-env exploration std (spread linearly over the "
+                                 "envs up to expl_noise); negative: same as expl_noise", True)
+  target_noise: float = _field(0.2, "std of target policy smoothing noise", True)
+  target_noise_clip: float = _field(0.5, "clip of target policy smoothing noise", True)
+  reward_scale: float = _field(1.0, "multiplies rewards in the critic target", True)
+  # Transfer.
+  method: str = _field("hlp", "transfer method: hlp, finetune, scratch or zeroshot")
+  modulation: str = _field("hadamard", "how the HLP changes an LLP layer: "
+                           + ", ".join(MODULATIONS))
+  modulate_layers: Tuple[int, ...] = _field((), "LLP hidden layers the HLP modulates (empty: all)")
+  lora_rank: int = _field(4, "rank of the lora modulation")
+  hyper_hidden: Tuple[int, ...] = _field((256, 256), "hidden layer widths of the HLP trunk")
+  seed: int = _field(0, "first seed; seeds are seed, seed+1, ...")
+
+  # Derived sizes -------------------------------------------------------------------------------
+  @property
+  def iters_per_chunk(self) -> int:
+    return max(self.eval_every // self.num_envs, 1)
+
+  @property
+  def warmup_iters(self) -> int:
+    return max(math.ceil(self.warmup_steps / self.num_envs), self.n_step)
+
+  @property
+  def num_chunks(self) -> int:
+    remaining = self.steps - self.warmup_iters * self.num_envs
+    return max(remaining // (self.iters_per_chunk * self.num_envs), 0)
+
+  @property
+  def total_steps(self) -> int:
+    """Env steps actually run by the training envs (warm-up + whole chunks)."""
+    return (self.warmup_iters + self.num_chunks * self.iters_per_chunk) * self.num_envs
+
+  def hparams(self) -> "HParams":
+    return HParams(
+        actor_lr=jnp.float32(self.actor_lr), critic_lr=jnp.float32(self.critic_lr),
+        gamma=jnp.float32(self.gamma), tau=jnp.float32(self.tau),
+        expl_noise=jnp.float32(self.expl_noise),
+        expl_noise_min=jnp.float32(self.expl_noise if self.expl_noise_min < 0
+                                   else self.expl_noise_min),
+        target_noise=jnp.float32(self.target_noise),
+        target_noise_clip=jnp.float32(self.target_noise_clip),
+        reward_scale=jnp.float32(self.reward_scale),
+        task=jnp.asarray(task_vector(self.direction)))
+
+  def to_dict(self) -> dict:
+    return dataclasses.asdict(self)
+
+  @classmethod
+  def from_dict(cls, d: dict) -> "Config":
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(d) - set(fields))
+    if unknown:
+      raise ValueError(f"unknown config field(s): {', '.join(unknown)}")
+    kwargs = {}
+    for k, v in d.items():
+      if isinstance(fields[k].default, tuple) and isinstance(v, list):
+        v = tuple(v)
+      kwargs[k] = v
+    return cls(**kwargs).validate()
+
+  def validate(self) -> "Config":
+    """Raises ValueError (one line) for a config that cannot run."""
+    if self.env not in ENV_NAMES:
+      raise ValueError(f"unknown env {self.env!r}: expected one of {', '.join(ENV_NAMES)}")
+    parse_direction(self.direction)
+    for name in ("episode_length", "steps", "num_envs", "num_eval_envs", "eval_every",
+                 "buffer_size", "batch_size", "updates_per_step", "policy_delay", "n_step",
+                 "lora_rank"):
+      if getattr(self, name) <= 0:
+        raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+    if self.warmup_steps < 0:
+      raise ValueError(f"warmup_steps must be >= 0, got {self.warmup_steps}")
+    if not 0.0 < self.gamma < 1.0:
+      raise ValueError(f"gamma must be in (0, 1), got {self.gamma}")
+    if not 0.0 < self.tau <= 1.0:
+      raise ValueError(f"tau must be in (0, 1], got {self.tau}")
+    for name in ("actor_lr", "critic_lr"):
+      if not (getattr(self, name) > 0 and math.isfinite(getattr(self, name))):
+        raise ValueError(f"{name} must be a positive finite number, got {getattr(self, name)}")
+    for name in ("expl_noise", "target_noise", "target_noise_clip", "reward_scale",
+                 "max_grad_norm"):
+      value = getattr(self, name)
+      if not (value >= 0 and math.isfinite(value)):
+        raise ValueError(f"{name} must be a finite number >= 0, got {value}")
+    if self.iters_per_chunk < self.episode_length:
+      raise ValueError(f"eval_every={self.eval_every} gives chunks of {self.iters_per_chunk} "
+                       f"iterations, shorter than an episode ({self.episode_length}); set "
+                       f"eval_every >= {self.episode_length * self.num_envs}")
+    rows = self.buffer_size // self.num_envs
+    if rows < self.n_step + 1:
+      raise ValueError(f"buffer_size={self.buffer_size} is too small for {self.num_envs} envs "
+                       f"and n_step={self.n_step}")
+    if self.batch_size > rows * self.num_envs:
+      raise ValueError(f"batch_size={self.batch_size} is larger than the buffer "
+                       f"({rows * self.num_envs} transitions)")
+    if self.num_chunks < 1:
+      raise ValueError(f"steps={self.steps} is too few for one evaluation chunk after warm-up: "
+                       f"need at least {(self.warmup_iters + self.iters_per_chunk) * self.num_envs}")
+    if self.method not in METHODS:
+      raise ValueError(f"unknown method {self.method!r}: expected one of {', '.join(METHODS)}")
+    if self.modulation not in MODULATIONS:
+      raise ValueError(f"unknown modulation {self.modulation!r}: expected one of "
+                       f"{', '.join(MODULATIONS)}")
+    for i in self.modulate_layers:
+      if not 0 <= i < len(self.actor_hidden):
+        raise ValueError(f"modulate_layers has {i}, but the actor has hidden layers "
+                         f"0..{len(self.actor_hidden) - 1}")
+    if not self.actor_hidden or any(w <= 0 for w in self.actor_hidden + self.critic_hidden
+                                    + self.hyper_hidden):
+      raise ValueError("hidden layer widths must be positive (and the actor needs at least one)")
+    return self
+
+
+@struct.dataclass
+class HParams:
+  """Traced hyperparameters: arrays, so that ``jax.vmap`` can sweep them in one program."""
+  actor_lr: Any
+  critic_lr: Any
+  gamma: Any
+  tau: Any
+  expl_noise: Any
+  expl_noise_min: Any
+  target_noise: Any
+  target_noise_clip: Any
+  reward_scale: Any
+  task: Any   # [w_speed, u_x, u_y], see hyperjax.envs.tasks
+
+
+TRACED_FIELDS = tuple(f.name for f in dataclasses.fields(Config) if f.metadata.get("traced"))
+
+# Presets ----------------------------------------------------------------------------------------
+# ``smoke``: seconds on a CPU (tests). ``cpu``: the default without an accelerator. ``paper``: the
+# paper's budget and a plain twin-critic DDPG. ``fast``: the default on a GPU, tuned for
+# time-to-6000 on the Ant source task (see BENCHMARKS.md for how it was chosen).
+PRESETS = {
+    "smoke": dict(steps=12_800, num_envs=32, num_eval_envs=10, episode_length=100,
+                  eval_every=3_200, warmup_steps=3_200, buffer_size=32_768, batch_size=128,
+                  updates_per_step=2, actor_hidden=(64, 64), critic_hidden=(64, 64),
+                  hyper_hidden=(64,), n_step=3),
+    "cpu": dict(steps=600_000, num_envs=64, num_eval_envs=10, episode_length=1000,
+                eval_every=64_000, warmup_steps=10_240, buffer_size=600_000, batch_size=256,
+                updates_per_step=4, actor_hidden=(256, 256), critic_hidden=(256, 256),
+                n_step=3, gamma=0.97, tau=0.01, expl_noise=0.2, policy_delay=2, actor_lr=1e-3,
+                critic_lr=1e-3),
+    "paper": dict(steps=3_000_000, num_envs=32, num_eval_envs=10, episode_length=1000,
+                  eval_every=64_000, warmup_steps=10_000, buffer_size=1_000_000, batch_size=256,
+                  updates_per_step=32, policy_delay=1, n_step=1, obs_norm=False,
+                  layer_norm=False, actor_hidden=(400, 300), critic_hidden=(400, 300),
+                  hyper_hidden=(400, 300), gamma=0.99, tau=0.005, expl_noise=0.1,
+                  actor_lr=1e-3, critic_lr=1e-3),
+    "fast": dict(steps=40_960_000, num_envs=2048, num_eval_envs=16, episode_length=1000,
+                 eval_every=2_048_000, warmup_steps=204_800, buffer_size=8_388_608,
+                 batch_size=8192, updates_per_step=8, policy_delay=2, n_step=3,
+                 obs_norm=True, layer_norm=True, actor_hidden=(256, 256),
+                 critic_hidden=(512, 512), gamma=0.97, tau=0.05, expl_noise=0.4,
+                 expl_noise_min=0.05, actor_lr=3e-4, critic_lr=3e-4),
+}
+
+
+def make_config(preset: str | None = None, **overrides) -> Config:
+  """A validated Config from a preset (None: the class defaults) and field overrides."""
+  base = {}
+  if preset is not None:
+    if preset not in PRESETS:
+      raise ValueError(f"unknown preset {preset!r}: expected one of {', '.join(PRESETS)}")
+    base = dict(PRESETS[preset])
+  names = {f.name for f in dataclasses.fields(Config)}
+  unknown = sorted(set(overrides) - names)
+  if unknown:
+    raise ValueError(f"unknown option(s): {', '.join(unknown)}")
+  base.update({k: v for k, v in overrides.items() if v is not None})
+  return Config(**base).validate()

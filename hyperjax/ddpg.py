@@ -1,0 +1,157 @@
+"""Twin-critic DDPG: losses and one gradient update, shared by every policy the trainer serves.
+
+A *policy* says which parameters are trained and how the env action is computed from them:
+the plain LLP actor (pretraining, fine-tuning, scratch) or the HLP hypernetwork driving a frozen
+LLP (``hyperjax.transfer``). The critics always judge the env action, Q(s, a_env).
+
+Equations (paper section 3.1; STYLE 9):
+- eq. 1, critic j: ``L_j = mean((Q_j(s, a) - y)^2)``,
+  ``y = r + gamma * (1 - terminated) * min_j Qbar_j(s', pibar(s') + eps)``, with TD3's target
+  smoothing noise ``eps``; with n-step returns ``r`` is the n-step discounted reward sum and
+  ``gamma`` becomes ``gamma^m`` (see ``buffer.Batch``). Truncated transitions are bootstrapped.
+- eq. 2 / eq. 4, actor: ascend ``mean_j mean Q_j(s, pi(s))`` w.r.t. the trained parameters only
+  (for the HLP: ``Q(s, pi(s; theta_pi, mu(s; theta_mu)))`` w.r.t. ``theta_mu``).
+- targets: Polyak averaging, ``optax.incremental_update``.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+
+from hyperjax import networks
+from hyperjax.buffer import Batch
+from hyperjax.normalize import RunningStats, init_stats, normalize
+
+
+class Policy(NamedTuple):
+  """What differs between pretraining, fine-tuning and the HLP (DESIGN: one trainer)."""
+  init: Callable        # (key, frozen) -> trainable params
+  apply: Callable       # (params, frozen, obs, obs_stats | None) -> env action in [-1, 1]
+  init_obs_stats: Callable  # (frozen) -> RunningStats: where observation statistics start
+  trainable: bool = True    # False: evaluated only (zero-shot)
+
+
+def make_actor_policy(obs_size: int, action_size: int, hidden, use_layer_norm: bool,
+                      from_llp: bool = False) -> Policy:
+  """The plain actor pi(s). ``from_llp``: start from ``frozen['actor']`` (fine-tuning)."""
+
+  def init(key, frozen):
+    if from_llp:
+      return jax.tree.map(jnp.array, frozen["actor"])
+    return networks.actor_init(key, obs_size, action_size, hidden, use_layer_norm)
+
+  def apply(params, frozen, obs, obs_stats):
+    return networks.actor_apply(params, normalize(obs_stats, obs))
+
+  def init_obs_stats(frozen):
+    if from_llp:
+      return jax.tree.map(jnp.array, frozen["obs_stats"])
+    return init_stats(obs_size)
+
+  return Policy(init, apply, init_obs_stats)
+
+
+@struct.dataclass
+class LearnerState:
+  policy: Any
+  policy_target: Any
+  critic: Any
+  critic_target: Any
+  policy_opt: Any
+  critic_opt: Any
+  obs_stats: RunningStats
+  updates: jax.Array   # critic updates done
+
+
+def make_optimizer(max_grad_norm: float) -> optax.GradientTransformation:
+  """Adam's direction, optionally after global-norm clipping; the traced lr is applied after."""
+  if max_grad_norm > 0:
+    return optax.chain(optax.clip_by_global_norm(max_grad_norm), optax.scale_by_adam())
+  return optax.scale_by_adam()
+
+
+def make_losses(cfg, policy: Policy):
+  """Returns ``(critic_loss_fn, actor_loss_fn)`` for this config and policy."""
+
+  def stats_of(learner):
+    return learner.obs_stats if cfg.obs_norm else None
+
+  def critic_loss_fn(critic_params, learner: LearnerState, frozen, batch: Batch, hp, key):
+    """Eq. 1 summed over the twin critics; returns (loss, metrics)."""
+    stats = stats_of(learner)
+    next_action = policy.apply(learner.policy_target, frozen, batch.next_obs, stats)
+    noise = jnp.clip(hp.target_noise * jax.random.normal(key, next_action.shape),
+                     -hp.target_noise_clip, hp.target_noise_clip)
+    next_action = jnp.clip(next_action + noise, -1.0, 1.0)
+    next_q = networks.critic_apply(learner.critic_target, normalize(stats, batch.next_obs),
+                                   next_action).min(axis=0)
+    target = jax.lax.stop_gradient(hp.reward_scale * batch.reward + batch.discount * next_q)
+    q = networks.critic_apply(critic_params, normalize(stats, batch.obs), batch.action)
+    loss = jnp.mean(jnp.square(q - target), axis=-1).sum()
+    return loss, {"critic_loss": loss, "q": q.mean(), "target_q": target.mean()}
+
+  def actor_loss_fn(policy_params, learner: LearnerState, frozen, batch: Batch):
+    """Eq. 2 (LLP) / eq. 4 (HLP): minus the critics' mean value of the policy's env action."""
+    stats = stats_of(learner)
+    action = policy.apply(policy_params, frozen, batch.obs, stats)
+    q = networks.critic_apply(learner.critic, normalize(stats, batch.obs), action)
+    loss = -q.mean()
+    return loss, {"actor_loss": loss}
+
+  return critic_loss_fn, actor_loss_fn
+
+
+def _sgd_step(tx, params, opt_state, grads, lr):
+  updates, opt_state = tx.update(grads, opt_state, params)
+  params = jax.tree.map(lambda p, u: p - lr * u, params, updates)
+  return params, opt_state
+
+
+def make_update(cfg, policy: Policy):
+  """One twin-critic DDPG update: critics every call; actor and targets every policy_delay."""
+  critic_loss_fn, actor_loss_fn = make_losses(cfg, policy)
+  tx = make_optimizer(cfg.max_grad_norm)
+
+  def init_learner(key, frozen, critic_params) -> LearnerState:
+    params = policy.init(key, frozen)
+    return LearnerState(
+        policy=params, policy_target=jax.tree.map(jnp.array, params),
+        critic=critic_params, critic_target=jax.tree.map(jnp.array, critic_params),
+        policy_opt=tx.init(params), critic_opt=tx.init(critic_params),
+        obs_stats=policy.init_obs_stats(frozen), updates=jnp.zeros((), jnp.int32))
+
+  def update(learner: LearnerState, frozen, batch: Batch, hp, key):
+    (_, critic_metrics), grads = jax.value_and_grad(critic_loss_fn, has_aux=True)(
+        learner.critic, learner, frozen, batch, hp, key)
+    critic, critic_opt = _sgd_step(tx, learner.critic, learner.critic_opt, grads, hp.critic_lr)
+    learner = learner.replace(critic=critic, critic_opt=critic_opt, updates=learner.updates + 1)
+
+    def actor_step(learner):
+      (loss, _), grads = jax.value_and_grad(actor_loss_fn, has_aux=True)(
+          learner.policy, learner, frozen, batch)
+      params, opt = _sgd_step(tx, learner.policy, learner.policy_opt, grads, hp.actor_lr)
+      learner = learner.replace(
+          policy=params, policy_opt=opt,
+          policy_target=optax.incremental_update(params, learner.policy_target, hp.tau),
+          critic_target=optax.incremental_update(learner.critic, learner.critic_target, hp.tau))
+      return learner, loss, jnp.ones(())
+
+    def skip(learner):
+      return learner, jnp.zeros(()), jnp.zeros(())
+
+    if policy.trainable:
+      do_actor = (learner.updates - 1) % cfg.policy_delay == 0
+      learner, actor_loss, actor_count = jax.lax.cond(do_actor, actor_step, skip, learner)
+    else:
+      learner, actor_loss, actor_count = skip(learner)
+      learner = learner.replace(critic_target=optax.incremental_update(
+          learner.critic, learner.critic_target, hp.tau))
+    metrics = dict(critic_metrics, actor_loss=actor_loss, actor_updates=actor_count)
+    return learner, metrics
+
+  return init_learner, update

@@ -1,0 +1,51 @@
+"""Environments: the MJX Ant source and directional target tasks, and a cheap point-mass task.
+
+``make_env(name, direction=None, **options)`` returns a single (unbatched) Brax-style env with
+episode limit and auto-reset (see ``wrappers.EpisodeAutoReset``); vmap ``reset``/``step`` for a
+batch. The task (source or direction) is data in ``state.info['task']``: pass ``task=`` to
+``reset`` to choose it per env without recompiling.
+"""
+
+from __future__ import annotations
+
+from hyperjax.envs.tasks import (VALID_FORMS, direction_label, parse_direction, task_vector,
+                                 task_velocity)
+from hyperjax.envs.wrappers import EpisodeAutoReset
+
+ENV_NAMES = ("ant", "point")
+DEFAULT_EPISODE_LENGTH = {"ant": 1000, "point": 200}
+
+
+def make_env(name: str, direction=None, episode_length: int | None = None, **options):
+  """Builds an env: ``name`` in ENV_NAMES; ``direction`` None (source task) or a target direction.
+
+  Args:
+    name: "ant" (Brax Ant on MJX) or "point" (pure-JAX point mass).
+    direction: None for the source task (planar speed in any direction), else one of
+      '+x', '-x', '+y', '-y' or an angle in degrees.
+    episode_length: time limit; defaults to 1000 for ant and 200 for point.
+    **options: passed to the env's constructor (e.g. ``contact_forces=True`` for ant).
+
+  Raises:
+    ValueError: for an unknown env name, direction or option.
+  """
+  if name not in ENV_NAMES:
+    raise ValueError(f"unknown env {name!r}: expected one of {', '.join(ENV_NAMES)}")
+  task = task_vector(direction)
+  if name == "ant":
+    from hyperjax.envs.ant import AntTask as env_cls
+  else:
+    from hyperjax.envs.point import PointMass as env_cls
+  import inspect
+  accepted = set(inspect.signature(env_cls.__init__).parameters) - {"self", "task"}
+  unknown = sorted(set(options) - accepted)
+  if unknown:
+    raise ValueError(f"unknown option(s) {', '.join(unknown)} for env {name!r}: expected "
+                     f"{', '.join(sorted(accepted))}")
+  env = env_cls(task=task, **options)
+  length = DEFAULT_EPISODE_LENGTH[name] if episode_length is None else episode_length
+  return EpisodeAutoReset(env, length)
+
+
+__all__ = ["make_env", "ENV_NAMES", "parse_direction", "task_vector", "task_velocity",
+           "direction_label", "VALID_FORMS", "EpisodeAutoReset"]

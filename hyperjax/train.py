@@ -1,0 +1,208 @@
+"""The trainer: one compiled program, ``train(key, hparams, frozen) -> (state, metrics)``.
+
+``init`` -> ``warmup`` (random actions, a ``lax.scan``) -> ``lax.scan`` over evaluation chunks,
+each a ``lax.scan`` over iterations (one step of all envs, a buffer write, ``updates_per_step``
+gradient updates) -> a final evaluation. Pure and jittable: ``jax.jit(jax.vmap(train))`` runs
+many seeds, traced hyperparameters and task directions as one program. The CLI drives the same
+``chunk`` function from a host loop (progress, logs, checkpoints) and gets the same numbers.
+
+Evaluation costs no extra sequential steps: ``num_eval_envs`` eval envs are stepped in the same
+batched env step as the training envs, acting deterministically with a snapshot of the policy
+taken at the start of the chunk; each runs one full episode per chunk (a chunk is at least one
+episode long). So the eval row of chunk k scores the policy after k chunks of learning, the first
+row is the jump-start (untrained or transferred policy) and ``evaluate`` scores the final policy.
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from hyperjax import networks
+from hyperjax.buffer import BufferState, make_buffer
+from hyperjax.config import Config, HParams
+from hyperjax.ddpg import LearnerState, Policy, make_update
+from hyperjax.normalize import update_stats
+
+
+@struct.dataclass
+class TrainState:
+  learner: LearnerState
+  buffer: BufferState
+  env_state: Any          # brax State of num_envs + num_eval_envs envs
+  key: jax.Array
+  iteration: jax.Array    # env iterations done (warm-up included)
+
+
+class Trainer(NamedTuple):
+  init: Any       # (key, hp, frozen) -> TrainState
+  warmup: Any     # (state, hp, frozen) -> TrainState
+  chunk: Any      # (state, hp, frozen) -> (TrainState, metrics)
+  evaluate: Any   # (state, hp, frozen) -> metrics of the current policy
+  train: Any      # (key, hp, frozen) -> (TrainState, {"chunks": ..., "final": ...})
+
+
+def _eval_metrics(ret, speed_sum, task_vel_sum, length):
+  n = ret.shape[0]
+  stderr = jnp.std(ret, ddof=1) / jnp.sqrt(n) if n > 1 else jnp.zeros(())
+  steps = jnp.maximum(length, 1.0)
+  return dict(eval_return=ret.mean(), eval_return_stderr=stderr,
+              eval_speed=(speed_sum / steps).mean(),
+              eval_task_velocity=(task_vel_sum / steps).mean(), eval_length=length.mean())
+
+
+def _tree_finite(tree) -> jax.Array:
+  leaves = [jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(tree)
+            if jnp.issubdtype(x.dtype, jnp.floating)]
+  return jnp.all(jnp.stack(leaves)) if leaves else jnp.ones((), bool)
+
+
+def make_train(cfg: Config, env, policy: Policy) -> Trainer:
+  """Closes over the static config, the (single, unbatched) env and the policy."""
+  num_envs, num_eval = cfg.num_envs, cfg.num_eval_envs
+  obs_size, action_size = env.observation_size, env.action_size
+  buffer = make_buffer(cfg.buffer_size, num_envs, obs_size, action_size, cfg.batch_size,
+                       cfg.n_step)
+  init_learner, update = make_update(cfg, policy)
+  reset_fn = jax.vmap(env.reset, in_axes=(0, None))
+  step_fn = jax.vmap(env.step)
+  stats_of = (lambda learner: learner.obs_stats) if cfg.obs_norm else (lambda learner: None)
+
+  def init(key, hp: HParams, frozen) -> TrainState:
+    key, key_env, key_policy, key_critic = jax.random.split(key, 4)
+    env_state = reset_fn(jax.random.split(key_env, num_envs + num_eval), hp.task)
+    critic = networks.critic_init(key_critic, obs_size, action_size, cfg.critic_hidden,
+                                  cfg.layer_norm)
+    learner = init_learner(key_policy, frozen, critic)
+    return TrainState(learner, buffer.init(), env_state, key, jnp.zeros((), jnp.int32))
+
+  def write(state: TrainState, env_state, next_env_state, action) -> TrainState:
+    transition = dict(
+        obs=env_state.obs[:num_envs], action=action[:num_envs],
+        reward=next_env_state.reward[:num_envs],
+        next_obs=next_env_state.info["final_obs"][:num_envs],
+        terminated=next_env_state.info["terminated"][:num_envs],
+        done=next_env_state.done[:num_envs])
+    learner = state.learner
+    if cfg.obs_norm:
+      learner = learner.replace(obs_stats=update_stats(learner.obs_stats,
+                                                       env_state.obs[:num_envs]))
+    return state.replace(learner=learner, buffer=buffer.add(state.buffer, transition),
+                         env_state=next_env_state, iteration=state.iteration + 1)
+
+  def warmup(state: TrainState, hp: HParams, frozen) -> TrainState:
+    """``warmup_iters`` steps of uniform random actions: fills the buffer and the obs statistics."""
+
+    def body(state, _):
+      key, key_action = jax.random.split(state.key)
+      action = jax.random.uniform(key_action, (num_envs + num_eval, action_size),
+                                  minval=-1.0, maxval=1.0)
+      next_env_state = step_fn(state.env_state, action)
+      return write(state.replace(key=key), state.env_state, next_env_state, action), None
+
+    state, _ = jax.lax.scan(body, state, None, length=cfg.warmup_iters)
+    return state
+
+  def noise_std(hp: HParams):
+    if num_envs == 1:
+      return hp.expl_noise[None]
+    frac = jnp.arange(num_envs, dtype=jnp.float32) / (num_envs - 1)
+    return hp.expl_noise_min + (hp.expl_noise - hp.expl_noise_min) * frac
+
+  def chunk(state: TrainState, hp: HParams, frozen):
+    """Evaluation chunk: ``iters_per_chunk`` iterations; eval envs run one episode alongside."""
+    key, key_reset = jax.random.split(state.key)
+    eval_reset = reset_fn(jax.random.split(key_reset, num_eval), hp.task)
+    env_state = jax.tree.map(lambda a, b: a.at[num_envs:].set(b), state.env_state, eval_reset)
+    snapshot, snapshot_stats = state.learner.policy, stats_of(state.learner)
+    std = noise_std(hp)[:, None]
+    zeros = jnp.zeros((num_eval,))
+    eval_acc = dict(ret=zeros, speed=zeros, task_vel=zeros, length=zeros, alive=zeros + 1.0)
+
+    def iteration(carry, _):
+      state, acc, sums = carry
+      key, key_noise, key_updates = jax.random.split(state.key, 3)
+      obs = state.env_state.obs
+      action = policy.apply(state.learner.policy, frozen, obs[:num_envs], stats_of(state.learner))
+      action = jnp.clip(action + std * jax.random.normal(key_noise, action.shape), -1.0, 1.0)
+      eval_action = policy.apply(snapshot, frozen, obs[num_envs:], snapshot_stats)
+      action = jnp.concatenate([action, eval_action])
+      next_env_state = step_fn(state.env_state, action)
+      state = write(state.replace(key=key), state.env_state, next_env_state, action)
+
+      alive = acc["alive"]
+      m = next_env_state.metrics
+      acc = dict(ret=acc["ret"] + alive * next_env_state.reward[num_envs:],
+                 speed=acc["speed"] + alive * m["speed"][num_envs:],
+                 task_vel=acc["task_vel"] + alive * m["task_velocity"][num_envs:],
+                 length=acc["length"] + alive,
+                 alive=alive * (1.0 - next_env_state.done[num_envs:]))
+
+      def one_update(learner, key):
+        key_sample, key_loss = jax.random.split(key)
+        batch = buffer.sample(state.buffer, key_sample, hp.gamma)
+        return update(learner, frozen, batch, hp, key_loss)
+
+      learner, metrics = jax.lax.scan(one_update, state.learner,
+                                      jax.random.split(key_updates, cfg.updates_per_step))
+      state = state.replace(learner=learner)
+      sums = dict(critic_loss=sums["critic_loss"] + metrics["critic_loss"].sum(),
+                  q=sums["q"] + metrics["q"].sum(),
+                  actor_loss=sums["actor_loss"] + metrics["actor_loss"].sum(),
+                  actor_updates=sums["actor_updates"] + metrics["actor_updates"].sum(),
+                  train_reward=sums["train_reward"] + next_env_state.reward[:num_envs].mean())
+      return (state, acc, sums), None
+
+    zero = jnp.zeros(())
+    sums = dict(critic_loss=zero, q=zero, actor_loss=zero, actor_updates=zero, train_reward=zero)
+    state = state.replace(key=key, env_state=env_state)
+    (state, acc, sums), _ = jax.lax.scan(iteration, (state, eval_acc, sums), None,
+                                         length=cfg.iters_per_chunk)
+    n_updates = cfg.iters_per_chunk * cfg.updates_per_step
+    metrics = _eval_metrics(acc["ret"], acc["speed"], acc["task_vel"], acc["length"])
+    metrics.update(
+        critic_loss=sums["critic_loss"] / n_updates, q=sums["q"] / n_updates,
+        actor_loss=sums["actor_loss"] / jnp.maximum(sums["actor_updates"], 1.0),
+        train_reward=sums["train_reward"] / cfg.iters_per_chunk,
+        finite=(jnp.isfinite(sums["critic_loss"]) & jnp.isfinite(sums["actor_loss"])
+                & _tree_finite((state.learner.policy, state.learner.critic))))
+    return state, metrics
+
+  def evaluate(state: TrainState, hp: HParams, frozen):
+    """One deterministic episode in each of ``num_eval_envs`` fresh envs (the final eval point)."""
+    key = jax.random.fold_in(state.key, 1)
+    env_state = reset_fn(jax.random.split(key, num_eval), hp.task)
+    params, stats = state.learner.policy, stats_of(state.learner)
+
+    def body(carry, _):
+      env_state, ret, speed, task_vel, length, alive = carry
+      env_state = step_fn(env_state, policy.apply(params, frozen, env_state.obs, stats))
+      ret = ret + alive * env_state.reward
+      speed = speed + alive * env_state.metrics["speed"]
+      task_vel = task_vel + alive * env_state.metrics["task_velocity"]
+      length = length + alive
+      alive = alive * (1.0 - env_state.done)
+      return (env_state, ret, speed, task_vel, length, alive), None
+
+    zeros = jnp.zeros((num_eval,))
+    carry, _ = jax.lax.scan(body, (env_state, zeros, zeros, zeros, zeros, zeros + 1.0), None,
+                            length=cfg.episode_length)
+    return _eval_metrics(*carry[1:5])
+
+  def train(key, hp: HParams, frozen):
+    state = warmup(init(key, hp, frozen), hp, frozen)
+    state, chunks = jax.lax.scan(lambda s, _: chunk(s, hp, frozen), state, None,
+                                 length=cfg.num_chunks)
+    return state, {"chunks": chunks, "final": evaluate(state, hp, frozen)}
+
+  return Trainer(init, warmup, chunk, evaluate, train)
+
+
+def eval_env_steps(cfg: Config) -> list[int]:
+  """Env steps (training envs) at which each eval row's policy snapshot was taken, final last."""
+  start = cfg.warmup_iters * cfg.num_envs
+  per_chunk = cfg.iters_per_chunk * cfg.num_envs
+  return [start + k * per_chunk for k in range(cfg.num_chunks + 1)]
