@@ -216,6 +216,17 @@ PRESETS = {
 }
 
 
+# Transfer uses the pretraining preset with these changes: the paper's 1M-step budget per target
+# task needs fewer parallel envs (a chunk holds one 1000-step episode of every env).
+TRANSFER_OVERRIDES = {
+    "cpu": dict(steps=256_000, eval_every=32_000, num_envs=32, warmup_steps=4_096,
+                buffer_size=256_000),
+    "paper": dict(steps=1_000_000),
+    "fast": dict(steps=1_024_000, num_envs=64, eval_every=64_000, warmup_steps=16_384,
+                 buffer_size=1_024_000, batch_size=2048, updates_per_step=16),
+}
+
+
 def make_config(preset: str | None = None, **overrides) -> Config:
   """A validated Config from a preset (None: the class defaults) and field overrides."""
   base = {}

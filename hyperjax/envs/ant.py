@@ -120,7 +120,7 @@ class AntTask(PipelineEnv):
     obs, _ = self._obs_and_contact_cost(pipeline_state)
     zero = jnp.zeros((), jnp.float32)
     task = self.default_task if task is None else jnp.asarray(task, jnp.float32)
-    torso = pipeline_state.x.pos[0]
+    torso = pipeline_state.q[:3]
     metrics = dict(speed=zero, task_velocity=zero, x_position=torso[0], y_position=torso[1])
     return State(pipeline_state, obs, zero, zero, metrics, {"task": task})
 
@@ -128,8 +128,8 @@ class AntTask(PipelineEnv):
     """One env step (5 physics steps); the reward's task term is read from ``state.info['task']``."""
     pipeline_state0 = state.pipeline_state
     pipeline_state = self.pipeline_step(pipeline_state0, action)
-    torso = pipeline_state.x.pos[0]
-    velocity_xy = (torso[:2] - pipeline_state0.x.pos[0, :2]) / self.dt
+    torso = pipeline_state.q[:3]  # the free joint's position is the torso's: see the module doc
+    velocity_xy = (torso[:2] - pipeline_state0.q[:2]) / self.dt
     task_vel = tasks.task_velocity(state.info["task"], velocity_xy)
 
     min_z, max_z = self._healthy_z_range

@@ -1,0 +1,5 @@
+import sys
+
+from hyperjax.cli import main
+
+sys.exit(main())

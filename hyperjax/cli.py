@@ -1,0 +1,199 @@
+"""Command line: ``hyperjax pretrain | transfer | figures | render`` (also ``python -m hyperjax``).
+
+Every ``Config`` field is an option (``--batch-size`` for ``batch_size``) whose help text is the
+field's own ``doc``: one source of truth. Bad input ends in a one-line message and exit code 2,
+before anything is written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import glob
+import json
+import os
+import sys
+import typing
+
+from hyperjax.config import METHODS, PRESETS, Config, make_config
+
+DIRECTIONS = ("+x", "-x", "+y", "-y")
+
+
+class UsageError(ValueError):
+  """Bad input from the user: printed as one line, exit code 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+  def error(self, message):  # one line, exit 2, no usage dump
+    sys.stderr.write(f"hyperjax: error: {message}\n")
+    raise SystemExit(2)
+
+
+def _field_type(field):
+  hint = typing.get_type_hints(Config)[field.name]
+  origin = typing.get_origin(hint)
+  if hint is bool:
+    return _parse_bool
+  if hint is int:
+    return _parse_int
+  if hint is float:
+    return float
+  if origin is tuple:
+    return _parse_int_tuple
+  return _parse_optional_str
+
+
+def _parse_bool(text: str) -> bool:
+  value = text.strip().lower()
+  if value in ("1", "true", "yes", "on"):
+    return True
+  if value in ("0", "false", "no", "off"):
+    return False
+  raise argparse.ArgumentTypeError(f"expected true or false, got {text!r}")
+
+
+def _parse_int(text: str) -> int:
+  try:
+    value = float(text.replace("_", ""))
+  except ValueError:
+    raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+  if not value.is_integer():
+    raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}")
+  return int(value)
+
+
+def _parse_int_tuple(text: str):
+  text = text.strip()
+  if text in ("", "()", "none"):
+    return ()
+  try:
+    return tuple(int(x) for x in text.replace("x", ",").split(",") if x.strip())
+  except ValueError:
+    raise argparse.ArgumentTypeError(f"expected comma-separated integers, got {text!r}") from None
+
+
+def _parse_optional_str(text: str):
+  return None if text.strip().lower() in ("none", "any", "source") else text
+
+
+def _add_config_options(parser, skip=()):
+  group = parser.add_argument_group("config (every field; default: the preset's value, else the "
+                                    "one shown)")
+  for field in dataclasses.fields(Config):
+    if field.name in skip:
+      continue
+    flag = "--" + field.name.replace("_", "-")
+    default = field.default
+    shown = ",".join(map(str, default)) if isinstance(default, tuple) else default
+    group.add_argument(flag, dest=field.name, type=_field_type(field), default=None,
+                       metavar=field.type if isinstance(field.type, str) else None,
+                       help=f"{field.metadata['doc']} (default: {shown})")
+
+
+def _config_overrides(args, skip=()) -> dict:
+  return {f.name: getattr(args, f.name) for f in dataclasses.fields(Config)
+          if f.name not in skip and getattr(args, f.name, None) is not None}
+
+
+def build_parser() -> argparse.ArgumentParser:
+  parser = _Parser(prog="hyperjax", description="Hyper-archical RL: pretrain an LLP with twin-critic "
+                   "DDPG on the Ant source task, transfer with a hypernetwork HLP.")
+  sub = parser.add_subparsers(dest="command", metavar="{pretrain,transfer,figures,render}",
+                              parser_class=_Parser)
+  sub.required = True
+  presets = ", ".join(PRESETS)
+
+  p = sub.add_parser("pretrain", help="pretrain the LLP on the source task (speed in any direction)",
+                     description="Pretrain the LLP with twin-critic DDPG; writes a run directory "
+                     "with config.json, metrics.csv, TensorBoard files and llp/ (orbax).")
+  p.add_argument("--preset", default=None,
+                 help=f"one of {presets} (default: fast with an accelerator, else cpu)")
+  p.add_argument("--seeds", type=_parse_int, default=1, help="seeds vmapped as one program (default: 1)")
+  p.add_argument("--steps", type=_parse_int, default=None, help="env steps per seed (default: the preset's)")
+  p.add_argument("--out", default=None, help="run directory (default: a new one under runs/)")
+  p.add_argument("--force", action="store_true", help="write into an existing --out directory")
+  p.add_argument("--quiet", action="store_true", help="no progress lines")
+  _add_config_options(p, skip=("steps", "method"))
+
+  t = sub.add_parser("transfer", help="train an HLP (or a baseline) on target directions",
+                     description="Transfer a pretrained LLP to target directions with the HLP, "
+                     "fine-tuning, scratch or zero-shot; one compiled program per method.")
+  t.add_argument("--dir", required=True, dest="dirs",
+                 help="target direction(s): +x, -x, +y, -y, degrees, a comma list, or all")
+  t.add_argument("--method", default="hlp", help=f"one of {', '.join(METHODS)}, a comma list, or all")
+  t.add_argument("--llp", default=None, help="pretrain run directory (default: the newest under runs/)")
+  t.add_argument("--preset", default=None, help=f"one of {presets} (default: fast with an accelerator, else cpu)")
+  t.add_argument("--seeds", type=_parse_int, default=1, help="seeds per direction (default: 1)")
+  t.add_argument("--steps", type=_parse_int, default=None, help="env steps per run (default: the preset's)")
+  t.add_argument("--out", default=None, help="run directory (default: a new one under runs/)")
+  t.add_argument("--force", action="store_true", help="write into an existing --out directory")
+  t.add_argument("--quiet", action="store_true", help="no progress lines")
+  _add_config_options(t, skip=("steps", "method", "direction"))
+
+  f = sub.add_parser("figures", help="Figure 2, Figure 3 and the results table from runs",
+                     description="Figure 2 (pretraining), Figure 3 (transfer) and results table.")
+  f.add_argument("--runs", nargs="*", default=None, help="run directories (default: all under runs/)")
+  f.add_argument("--out", default=os.path.join("runs", "figures"), help="output folder (default: runs/figures)")
+
+  r = sub.add_parser("render", help="video and top-down trajectory of one episode of a trained policy")
+  r.add_argument("--run", required=True, help="pretrain or transfer run directory")
+  r.add_argument("--dir", default=None, help="target direction (default: the run's own)")
+  r.add_argument("--out", default=None, help="output folder (default: the run directory)")
+  r.add_argument("--method", default=None, help="method to render from a transfer run (default: its first)")
+  r.add_argument("--seed-index", type=_parse_int, default=0, help="which seed of the run (default: 0)")
+  r.add_argument("--steps", type=_parse_int, default=None, help="episode steps to render (default: the run's episode length)")
+  return parser
+
+
+def has_accelerator() -> bool:
+  import jax
+  return jax.default_backend() != "cpu"
+
+
+def default_preset(preset, log=print) -> str:
+  if preset is not None:
+    if preset not in PRESETS:
+      raise UsageError(f"unknown preset {preset!r}: expected one of {', '.join(PRESETS)}")
+    return preset
+  if has_accelerator():
+    return "fast"
+  log("hyperjax: no accelerator found: using the embedded CPU preset 'cpu' "
+      "(pass --preset to choose another)")
+  return "cpu"
+
+
+def main(argv=None) -> int:
+  parser = build_parser()
+  args = parser.parse_args(argv)
+  try:
+    if args.command == "pretrain":
+      from hyperjax.commands import pretrain
+      pretrain(args)
+    elif args.command == "transfer":
+      from hyperjax.commands import transfer
+      transfer(args)
+    elif args.command == "figures":
+      from hyperjax.figures import make_figures
+      for path in make_figures(args.runs, args.out):
+        print(path)
+    elif args.command == "render":
+      from hyperjax.render import render_command
+      render_command(args)
+  except (UsageError, ValueError) as e:
+    sys.stderr.write(f"hyperjax: error: {e}\n")
+    return 2
+  except KeyboardInterrupt:
+    sys.stderr.write("hyperjax: interrupted\n")
+    return 130
+  except Exception as e:  # pylint: disable=broad-except
+    from hyperjax.runner import NonFiniteError
+    if isinstance(e, NonFiniteError):
+      sys.stderr.write(f"hyperjax: error: {e}\n")
+      return 3
+    raise
+  return 0
+
+
+if __name__ == "__main__":
+  sys.exit(main())

@@ -1,0 +1,166 @@
+"""What ``hyperjax pretrain`` and ``hyperjax transfer`` do: validate everything first, then make
+the run directory, run the trainer through the host loop, save params with orbax."""
+
+from __future__ import annotations
+
+import dataclasses
+import glob
+import os
+
+import jax
+import numpy as np
+
+from hyperjax import checkpoint, runio
+from hyperjax.cli import DIRECTIONS, UsageError, _config_overrides, default_preset
+from hyperjax.config import METHODS, TRANSFER_OVERRIDES, make_config
+from hyperjax.envs import direction_label, make_env, parse_direction
+
+INHERITED_FROM_LLP = ("env", "contact_forces", "episode_length", "actor_hidden", "obs_norm",
+                      "layer_norm")
+
+
+def build_env(cfg):
+  options = {"contact_forces": cfg.contact_forces} if cfg.env == "ant" else {}
+  return make_env(cfg.env, cfg.direction, cfg.episode_length, **options)
+
+
+def _keys(seeds):
+  return jax.numpy.stack([jax.random.PRNGKey(s) for s in seeds])
+
+
+def pretrain(args) -> str:
+  """Runs LLP pretraining; returns the run directory."""
+  from hyperjax.ddpg import make_actor_policy
+  from hyperjax.runner import run_training, stack_hparams
+  if args.seeds <= 0:
+    raise UsageError(f"--seeds must be positive, got {args.seeds}")
+  preset = default_preset(args.preset)
+  overrides = _config_overrides(args, skip=("steps", "method"))
+  cfg = make_config(preset, steps=args.steps, **overrides)
+  env = build_env(cfg)
+  run_dir = runio.new_run_dir("pretrain", args.out, args.force)
+  seeds = [cfg.seed + i for i in range(args.seeds)]
+  runio.write_config(run_dir, "pretrain", cfg, preset=preset, seeds=seeds)
+  policy = make_actor_policy(env.observation_size, env.action_size, cfg.actor_hidden,
+                             cfg.layer_norm)
+  hp = cfg.hparams()
+  labels = [dict(method="pretrain", direction=direction_label(cfg.direction), seed=s) for s in seeds]
+  writer = runio.MetricsWriter(run_dir)
+  print(f"[pretrain] run directory {run_dir} (preset {preset}, {cfg.env}, "
+        f"{len(seeds)} seed(s), device {jax.devices()[0].device_kind})")
+  try:
+    result = run_training(cfg, env, policy, _keys(seeds), stack_hparams([hp] * len(seeds)), {},
+                          labels, writer=writer, quiet=args.quiet, title="pretrain")
+  finally:
+    writer.close()
+  checkpoint.save_tree(os.path.join(run_dir, "llp"), checkpoint.llp_tree(result.state.learner))
+  print(f"[pretrain] wrote {run_dir}/llp (LLP params + observation statistics), "
+        f"{run_dir}/metrics.csv; wall {result.wall_s:.1f}s (chunk compile {result.compile_s:.1f}s)")
+  return run_dir
+
+
+def newest_pretrain_run(root: str = "runs") -> str:
+  candidates = []
+  for cfg_path in glob.glob(os.path.join(root, "*", "config.json")):
+    run = os.path.dirname(cfg_path)
+    try:
+      if runio.read_config(run).get("kind") == "pretrain" and os.path.isdir(os.path.join(run, "llp")):
+        candidates.append((os.path.getmtime(cfg_path), run))
+    except (OSError, ValueError):
+      continue
+  if not candidates:
+    raise UsageError(f"no pretrained LLP found under {root}/: run `make pretrain` first "
+                     f"(or pass LLP=<run dir>)")
+  return max(candidates)[1]
+
+
+def parse_dirs(text: str) -> list[str]:
+  if text is None or not str(text).strip():
+    raise UsageError("--dir is required: +x, -x, +y, -y, degrees, a comma list, or all")
+  if text.strip().lower() == "all":
+    return list(DIRECTIONS)
+  dirs = [d.strip() for d in text.split(",")]
+  for d in dirs:
+    parse_direction(d)   # ValueError names the valid forms
+  return [direction_label(d) for d in dirs]
+
+
+def parse_methods(text: str) -> list[str]:
+  if text.strip().lower() == "all":
+    return list(METHODS)
+  methods = [m.strip() for m in text.split(",")]
+  for m in methods:
+    if m not in METHODS:
+      raise UsageError(f"unknown method {m!r}: expected one of {', '.join(METHODS)}, or all")
+  return methods
+
+
+def transfer(args) -> str:
+  """Runs each method on every (direction, seed) as one vmapped program; returns the run dir."""
+  from hyperjax.runner import run_training, stack_hparams
+  from hyperjax.transfer import check_llp_fits, make_policy
+  if args.seeds <= 0:
+    raise UsageError(f"--seeds must be positive, got {args.seeds}")
+  dirs = parse_dirs(args.dirs)
+  methods = parse_methods(args.method)
+  llp_dir = args.llp or newest_pretrain_run()
+  llp_cfg, frozen_all = checkpoint.load_llp(llp_dir)
+  preset = default_preset(args.preset)
+  overrides = _config_overrides(args, skip=("steps", "method", "direction"))
+  inherited = {k: getattr(llp_cfg, k) for k in INHERITED_FROM_LLP if k not in overrides}
+  clash = [k for k in INHERITED_FROM_LLP if k in overrides and overrides[k] != getattr(llp_cfg, k)]
+  if clash:
+    raise UsageError(f"{', '.join(clash)} must match the LLP's ({llp_dir}); drop the option")
+  base = dict(TRANSFER_OVERRIDES.get(preset, {}), **inherited)
+  base.update(overrides)
+  cfgs = {m: make_config(preset, steps=args.steps, method=m, direction=dirs[0], **base)
+          for m in methods}
+  cfg0 = cfgs[methods[0]]
+  env = build_env(cfg0)
+  check_llp_fits(llp_cfg, frozen_all, env.observation_size, env.action_size)
+  n_llp = jax.tree.leaves(frozen_all)[0].shape[0]
+
+  run_dir = runio.new_run_dir("transfer", args.out, args.force)
+  seeds = [cfg0.seed + i for i in range(args.seeds)]
+  runio.write_config(run_dir, "transfer", cfg0, preset=preset, seeds=seeds, directions=dirs,
+                     methods=methods, llp=os.path.abspath(llp_dir),
+                     configs={m: c.to_dict() for m, c in cfgs.items()})
+  batch = [(d, i, s) for d in dirs for i, s in enumerate(seeds)]
+  frozen = jax.tree.map(lambda x: x[np.array([i % n_llp for _, i, _ in batch])], frozen_all)
+  writer = runio.MetricsWriter(run_dir)
+  print(f"[transfer] run directory {run_dir}: LLP {llp_dir}, directions {', '.join(dirs)}, "
+        f"methods {', '.join(methods)}, {len(seeds)} seed(s) (preset {preset})")
+  try:
+    for method in methods:
+      cfg = cfgs[method]
+      policy = make_policy(cfg, llp_cfg, env.observation_size, env.action_size)
+      hps = stack_hparams([dataclasses.replace(cfg, direction=d).hparams() for d, _, _ in batch])
+      labels = [dict(method=method, direction=d, seed=s) for d, _, s in batch]
+      keys = _keys([s for _, _, s in batch])
+      if method == "zeroshot":
+        _zeroshot(cfg, env, policy, keys, hps, frozen, labels, writer)
+        continue
+      result = run_training(cfg, env, policy, keys, hps, frozen, labels, writer=writer,
+                            quiet=args.quiet, title=method)
+      checkpoint.save_tree(os.path.join(run_dir, method), result.state.learner.policy)
+  finally:
+    writer.close()
+  print(f"[transfer] wrote {run_dir}/metrics.csv and params of {', '.join(methods)}")
+  return run_dir
+
+
+def _zeroshot(cfg, env, policy, keys, hps, frozen, labels, writer):
+  """The frozen LLP evaluated only: one row at the start and one at the end of the budget."""
+  import time
+  from hyperjax.runner import _rows
+  from hyperjax.train import eval_env_steps, make_train
+  t0 = time.perf_counter()
+  trainer = make_train(cfg, env, policy)
+  state = jax.jit(jax.vmap(trainer.init))(keys, hps, frozen)
+  metrics = jax.device_get(jax.jit(jax.vmap(trainer.evaluate))(state, hps, frozen))
+  wall = time.perf_counter() - t0
+  steps = eval_env_steps(cfg)
+  writer.write(_rows(labels, metrics, 0, wall) + _rows(labels, metrics, steps[-1], wall))
+  ret = np.asarray(metrics["eval_return"])
+  print(f"[zeroshot] eval return {ret.mean():.1f} (min {ret.min():.1f}, max {ret.max():.1f} over "
+        f"{len(labels)})")

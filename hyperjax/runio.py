@@ -1,0 +1,116 @@
+"""Run directories: config.json, metrics.csv (appended atomically row-block by row-block),
+TensorBoard event files."""
+
+from __future__ import annotations
+
+import csv
+import datetime
+import io
+import json
+import os
+import platform
+
+METRIC_COLUMNS = ("method", "direction", "seed", "env_steps", "eval_return", "eval_return_stderr",
+                  "eval_speed", "eval_task_velocity", "eval_length", "critic_loss", "actor_loss",
+                  "q", "train_reward", "wall_s")
+
+
+def new_run_dir(kind: str, out: str | None, force: bool = False, root: str = "runs") -> str:
+  """A fresh run directory: ``out`` if given (refused if it exists, unless ``force``), else
+  ``runs/<kind>-<timestamp>[-n]``. Never overwrites an existing run."""
+  if out:
+    if os.path.exists(out) and not force:
+      raise ValueError(f"output directory {out} already exists: pass --force to write into it, "
+                       f"or choose another --out")
+    os.makedirs(out, exist_ok=True)
+    return out
+  stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+  base = os.path.join(root, f"{kind}-{stamp}")
+  path, n = base, 1
+  while True:
+    try:
+      os.makedirs(path)
+      return path
+    except FileExistsError:
+      n += 1
+      path = f"{base}-{n}"
+
+
+def environment_info() -> dict:
+  import jax
+  devices = jax.devices()
+  return dict(jax=jax.__version__, python=platform.python_version(),
+              backend=jax.default_backend(), device=devices[0].device_kind,
+              num_devices=len(devices), date=datetime.date.today().isoformat())
+
+
+def write_config(run_dir: str, kind: str, cfg, **extra) -> None:
+  meta = dict(kind=kind, config=cfg.to_dict(), environment=environment_info(), **extra)
+  tmp = os.path.join(run_dir, "config.json.tmp")
+  with open(tmp, "w") as f:
+    json.dump(meta, f, indent=2, default=str)
+  os.replace(tmp, os.path.join(run_dir, "config.json"))
+
+
+def read_config(run_dir: str) -> dict:
+  with open(os.path.join(run_dir, "config.json")) as f:
+    return json.load(f)
+
+
+class MetricsWriter:
+  """Appends rows to ``metrics.csv`` (each block with one write + fsync, so a kill never leaves a
+  torn row behind a complete one) and mirrors them to TensorBoard."""
+
+  def __init__(self, run_dir: str, tensorboard: bool = True):
+    self.path = os.path.join(run_dir, "metrics.csv")
+    if not os.path.exists(self.path):
+      with open(self.path, "w") as f:
+        f.write(",".join(METRIC_COLUMNS) + "\n")
+    self.tb = None
+    if tensorboard:
+      try:
+        from tensorboardX import SummaryWriter
+        self.tb = SummaryWriter(os.path.join(run_dir, "tb"))
+      except ImportError:
+        self.tb = None
+
+  def write(self, rows: list[dict]) -> None:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, METRIC_COLUMNS, extrasaction="ignore", lineterminator="\n")
+    for row in rows:
+      w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()})
+    with open(self.path, "a") as f:
+      f.write(buf.getvalue())
+      f.flush()
+      os.fsync(f.fileno())
+    if self.tb is not None:
+      for row in rows:
+        tag = f"{row['method']}/{row['direction']}/seed{row['seed']}"
+        for key in ("eval_return", "eval_speed", "eval_task_velocity", "critic_loss",
+                    "actor_loss", "q", "train_reward"):
+          value = row.get(key)
+          if isinstance(value, float) and value == value:
+            self.tb.add_scalar(f"{key}/{tag}", value, row["env_steps"])
+      self.tb.flush()
+
+  def close(self) -> None:
+    if self.tb is not None:
+      self.tb.close()
+
+
+def read_metrics(path: str) -> list[dict]:
+  """Rows of a metrics.csv; a torn last line (no newline) is dropped."""
+  with open(path) as f:
+    text = f.read()
+  if text and not text.endswith("\n"):
+    text = text[: text.rfind("\n") + 1]
+  rows = list(csv.DictReader(io.StringIO(text)))
+  for row in rows:
+    for k, v in row.items():
+      if k in ("method", "direction"):
+        continue
+      try:
+        row[k] = float(v) if k not in ("seed", "env_steps") else int(float(v))
+      except (TypeError, ValueError):
+        pass
+  return rows

@@ -1,0 +1,138 @@
+"""The host loop: drives the trainer's jitted, vmapped ``chunk`` function between evaluations
+for live progress, metrics.csv/TensorBoard rows and the non-finite guard. It computes exactly what
+``jax.jit(jax.vmap(trainer.train))`` computes (tested), one chunk per call.
+
+The batch axis is flat: element b is one (direction, seed) pair with its own PRNG key, traced
+hyperparameters (the task vector among them) and, for transfer, its own frozen LLP.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import time
+from typing import Callable, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from hyperjax.train import make_train, eval_env_steps
+
+
+class NonFiniteError(RuntimeError):
+  """A loss or parameter became NaN/Inf."""
+
+
+@dataclasses.dataclass
+class RunResult:
+  state: object
+  rows: list
+  final: dict
+  wall_s: float
+  compile_s: float
+
+
+def stack_hparams(hps: Sequence) -> object:
+  return jax.tree.map(lambda *xs: jnp.stack(xs), *hps)
+
+
+def _fmt_steps(n: float) -> str:
+  return f"{n / 1e6:.2f}M" if n >= 1e6 else f"{n / 1e3:.1f}k"
+
+
+def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict], *,
+                 writer=None, quiet: bool = False, title: str = "train",
+                 on_chunk: Callable | None = None, log=print) -> RunResult:
+  """Runs init, warm-up, ``num_chunks`` chunks and the final evaluation for a batch of runs.
+
+  Args:
+    keys: (B, 2) PRNG keys. hparams: HParams with leading axis B. frozen: tree with leading axis
+      B (or {}). labels: B dicts with ``method``, ``direction``, ``seed`` for the metric rows.
+    on_chunk: called as ``on_chunk(chunk_index, state)`` after each chunk (checkpoints).
+
+  Raises:
+    NonFiniteError: a loss or parameter became non-finite (message names step and quantity).
+  """
+  trainer = make_train(cfg, env, policy)
+  t0 = time.perf_counter()
+  init = jax.jit(jax.vmap(trainer.init))
+  warmup = jax.jit(jax.vmap(trainer.warmup), donate_argnums=0)
+  chunk = jax.jit(jax.vmap(trainer.chunk), donate_argnums=0)
+  evaluate = jax.jit(jax.vmap(trainer.evaluate))
+  state = init(keys, hparams, frozen)
+  state = jax.tree.map(jnp.copy, state)   # un-alias brax's shared reset arrays before donating
+  t_compile = time.perf_counter()
+  chunk_compiled = chunk.lower(state, hparams, frozen).compile()
+  compile_s = time.perf_counter() - t_compile
+  state = warmup(state, hparams, frozen)
+  steps_at = eval_env_steps(cfg)
+  total = cfg.total_steps
+  rows = []
+  batch = len(labels)
+  if not quiet:
+    log(f"[{title}] {batch} run(s) in one program: {cfg.num_chunks} chunks x "
+        f"{cfg.iters_per_chunk} iterations x {cfg.num_envs} envs = {_fmt_steps(total)} env steps "
+        f"each; chunk compiled in {compile_s:.1f}s")
+  t_loop = time.perf_counter()
+  for k in range(cfg.num_chunks):
+    state, metrics = chunk_compiled(state, hparams, frozen)
+    metrics = jax.device_get(metrics)
+    wall = time.perf_counter() - t0
+    new_rows = _rows(labels, metrics, steps_at[k], wall)
+    _check_finite(metrics, labels, steps_at[k + 1])
+    rows += new_rows
+    if writer is not None:
+      writer.write(new_rows)
+    if not quiet:
+      done_steps = steps_at[k + 1]
+      rate = (done_steps - steps_at[0]) * batch / max(time.perf_counter() - t_loop, 1e-9)
+      eta = (cfg.num_chunks - k - 1) * (time.perf_counter() - t_loop) / (k + 1)
+      ret = np.asarray(metrics["eval_return"])
+      log(f"[{title}] chunk {k + 1}/{cfg.num_chunks}  env steps {_fmt_steps(done_steps)}"
+          f"/{_fmt_steps(total)}  {rate / 1e3:.0f}k steps/s  eval return (at "
+          f"{_fmt_steps(steps_at[k])}) {ret.mean():.1f} (min {ret.min():.1f}, max {ret.max():.1f}"
+          f" over {batch})  ETA {eta:.0f}s")
+      sys.stdout.flush()
+    if on_chunk is not None:
+      on_chunk(k, state)
+  final = jax.device_get(evaluate(state, hparams, frozen))
+  jax.block_until_ready(state)
+  wall = time.perf_counter() - t0
+  final_rows = _rows(labels, final, steps_at[-1], wall)
+  rows += final_rows
+  if writer is not None:
+    writer.write(final_rows)
+  if not quiet:
+    ret = np.asarray(final["eval_return"])
+    log(f"[{title}] done in {wall:.1f}s: final eval return {ret.mean():.1f} "
+        f"(min {ret.min():.1f}, max {ret.max():.1f} over {batch})")
+  return RunResult(state, rows, final, wall, compile_s)
+
+
+def _rows(labels, metrics, env_steps, wall):
+  rows = []
+  for b, label in enumerate(labels):
+    row = dict(label, env_steps=int(env_steps), wall_s=round(wall, 3))
+    for key in ("eval_return", "eval_return_stderr", "eval_speed", "eval_task_velocity",
+                "eval_length", "critic_loss", "actor_loss", "q", "train_reward"):
+      if key in metrics:
+        row[key] = float(np.asarray(metrics[key])[b])
+    rows.append(row)
+  return rows
+
+
+def _check_finite(metrics, labels, env_steps):
+  finite = np.asarray(metrics["finite"]).astype(bool)
+  if finite.all():
+    return
+  b = int(np.argmin(finite))
+  quantity = "parameters"
+  for key in ("critic_loss", "actor_loss", "q"):
+    if not math.isfinite(float(np.asarray(metrics[key])[b])):
+      quantity = key
+      break
+  label = labels[b]
+  raise NonFiniteError(f"non-finite {quantity} by env step {env_steps} ({label['method']}, "
+                       f"direction {label['direction']}, seed {label['seed']})")

@@ -1,0 +1,83 @@
+"""Policies for transfer, on top of the one trainer (``hyperjax.train``):
+
+- ``hlp``: the paper's method. The HLP mu(s; theta_mu) is a hypernetwork whose action is the set of
+  modulation parameters of the frozen LLP's hidden layers (default: a Hadamard product with each
+  hidden representation, eq. 3); the env action is ``pi(s; theta_pi, mu(s))``. Only theta_mu is
+  trained (eq. 4); the LLP's parameters and observation statistics are ``frozen`` inputs, in no
+  optimizer, and the policy gradient flows back through them.
+- ``finetune``: DDPG on the target task with the actor initialised from the LLP (the baseline).
+- ``scratch``: the same DDPG from a random actor.
+- ``zeroshot``: the frozen LLP, evaluated only.
+Exploration noise is added to the *env* action for every method (``train.chunk``).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from hyperjax import networks
+from hyperjax.ddpg import Policy, make_actor_policy
+from hyperjax.modulation import get_modulation
+from hyperjax.normalize import normalize
+
+
+def modulation_targets(cfg, llp_cfg, obs_size: int) -> dict:
+  """``{layer: (variant, fan_in, fan_out)}`` of the LLP hidden layers the HLP modulates."""
+  variant = get_modulation(cfg.modulation, cfg.lora_rank)
+  sizes, fan_in = [], obs_size
+  for width in llp_cfg.actor_hidden:
+    sizes.append((fan_in, width))
+    fan_in = width
+  layers = cfg.modulate_layers or tuple(range(len(sizes)))
+  for i in layers:
+    if not 0 <= i < len(sizes):
+      raise ValueError(f"modulate_layers has {i}, but the LLP has hidden layers 0..{len(sizes) - 1}")
+  return {i: (variant, *sizes[i]) for i in layers}
+
+
+def make_hlp_policy(cfg, llp_cfg, obs_size: int) -> Policy:
+  """The HLP over the frozen LLP in ``frozen = {'actor', 'obs_stats'}``."""
+  targets = modulation_targets(cfg, llp_cfg, obs_size)
+  llp_obs_norm = llp_cfg.obs_norm
+
+  def init(key, frozen):
+    return networks.hyper_init(key, obs_size, cfg.hyper_hidden, cfg.layer_norm, targets)
+
+  def apply(params, frozen, obs, obs_stats):
+    theta = networks.hyper_apply(params, normalize(obs_stats, obs), targets)
+    llp_obs = normalize(frozen["obs_stats"] if llp_obs_norm else None, obs)
+    return networks.actor_apply(frozen["actor"], llp_obs, theta)
+
+  def init_obs_stats(frozen):
+    return jax.tree.map(jnp.array, frozen["obs_stats"])
+
+  return Policy(init, apply, init_obs_stats)
+
+
+def make_policy(cfg, llp_cfg, obs_size: int, action_size: int) -> Policy:
+  """The policy of ``cfg.method`` (see module docstring). Finetune/zeroshot keep the LLP's net."""
+  if cfg.method == "hlp":
+    return make_hlp_policy(cfg, llp_cfg, obs_size)
+  if cfg.method == "scratch":
+    return make_actor_policy(obs_size, action_size, cfg.actor_hidden, cfg.layer_norm)
+  if cfg.method == "finetune":
+    return make_actor_policy(obs_size, action_size, llp_cfg.actor_hidden, llp_cfg.layer_norm,
+                             from_llp=True)
+  if cfg.method == "zeroshot":
+    base = make_actor_policy(obs_size, action_size, llp_cfg.actor_hidden, llp_cfg.layer_norm,
+                             from_llp=True)
+    return base._replace(init=lambda key, frozen: jax.tree.map(jnp.array, frozen["actor"]),
+                         trainable=False)
+  raise ValueError(f"unknown method {cfg.method!r}")
+
+
+def check_llp_fits(llp_cfg, frozen, obs_size: int, action_size: int) -> None:
+  """One-line ValueError when the LLP checkpoint cannot act in this env."""
+  layers = frozen["actor"]["hidden"]
+  got_obs = layers[0]["kernel"].shape[-2]
+  got_act = frozen["actor"]["out"]["kernel"].shape[-1]
+  if got_obs != obs_size or got_act != action_size:
+    raise ValueError(f"the LLP checkpoint takes {got_obs}-dim observations and gives {got_act}-dim "
+                     f"actions, but this task has {obs_size} and {action_size} (env "
+                     f"{llp_cfg.env!r}, contact_forces={llp_cfg.contact_forces})")

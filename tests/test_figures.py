@@ -1,0 +1,169 @@
+"""Figures and results table on hand-made run directories with known returns."""
+
+import csv
+import json
+import math
+import os
+
+import numpy as np
+import pytest
+
+from hyperjax import figures
+from hyperjax.runio import METRIC_COLUMNS
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+DIRECTIONS = ("+x", "-x", "+y", "-y")
+STEPS = (0, 1_000_000, 2_000_000)
+# hlp on -y: seed 0 crosses 6000 at 1M, seed 1 at 2M, seed 2 never.
+HLP_MINUS_Y = {0: (0.0, 6000.0, 6500.0), 1: (0.0, 5000.0, 6100.0), 2: (0.0, 3000.0, 4000.0)}
+
+
+def hlp_returns(direction, seed):
+  if direction == "-y":
+    return HLP_MINUS_Y[seed]
+  k = DIRECTIONS.index(direction)
+  # Linear: seed 0 on +x is 0, 1000, 2000 at 0, 1M, 2M (mean return over training 1000).
+  return tuple(1000.0 * j + 100.0 * seed + 10.0 * k for j in range(3))
+
+
+def finetune_returns(direction, seed):
+  return (500.0 + 50 * seed, 800.0 + 50 * seed, 1200.0 + 50 * seed)   # never reaches 6000
+
+
+def write_run(path, kind, rows):
+  os.makedirs(path)
+  with open(os.path.join(path, "config.json"), "w") as f:
+    json.dump({"kind": kind, "config": {"episode_length": 1000, "steps": 2_000_000},
+               "environment": {"device": "cpu", "date": "2025-01-01", "jax": "0.0"}}, f)
+  with open(os.path.join(path, "metrics.csv"), "w") as f:
+    writer = csv.DictWriter(f, METRIC_COLUMNS, lineterminator="\n")
+    writer.writeheader()
+    for i, row in enumerate(rows):
+      last = i + 1 == len(rows) or rows[i + 1]["seed"] != row["seed"]
+      full = dict(eval_return_stderr=1.0, eval_speed=1.0, eval_task_velocity=1.0,
+                  eval_length=1000, critic_loss="" if last else 0.5,
+                  actor_loss="" if last else -1.0, q=10.0, train_reward=1.0, wall_s=float(i))
+      full.update(row)
+      writer.writerow(full)
+
+
+def row(method, direction, seed, steps, ret):
+  return dict(method=method, direction=direction, seed=seed, env_steps=steps, eval_return=ret)
+
+
+@pytest.fixture
+def runs_root(tmp_path):
+  root = tmp_path / "runs"
+  pretrain = {0: (0.0, 2000.0, 4000.0, 6000.0, 7000.0), 1: (0.0, 1000.0, 2000.0, 3000.0, 4000.0)}
+  write_run(str(root / "pretrain-a"), "pretrain",
+            [row("pretrain", "any", s, 1_000_000 * j, r) for s, rs in pretrain.items()
+             for j, r in enumerate(rs)])
+  rows = []
+  for d in DIRECTIONS:
+    for s in range(3):
+      rows += [row("hlp", d, s, t, r) for t, r in zip(STEPS, hlp_returns(d, s))]
+      rows += [row("finetune", d, s, t, r) for t, r in zip(STEPS, finetune_returns(d, s))]
+      rows += [row("zeroshot", d, s, t, 300.0) for t in (0, 2_000_000)]
+  write_run(str(root / "transfer-a"), "transfer", rows)
+  return root
+
+
+def read_results(path):
+  with open(path) as f:
+    return {(r["section"], r["method"], r["direction"]): r for r in csv.DictReader(f)}
+
+
+def check_png(path):
+  import matplotlib
+  matplotlib.use("Agg")
+  import matplotlib.image
+  with open(path, "rb") as f:
+    assert f.read(8) == PNG_MAGIC
+  image = matplotlib.image.imread(path)
+  assert image.ndim == 3 and image.shape[2] in (3, 4)
+  assert image.shape[0] > 300 and image.shape[1] > 500
+  return image.shape
+
+
+def test_make_figures_writes_pngs_and_table(runs_root, tmp_path):
+  out = tmp_path / "figs"
+  written = figures.make_figures(None, str(out), root=str(runs_root))
+  names = sorted(os.path.basename(p) for p in written)
+  assert names == ["figure2_pretrain.png", "figure3_transfer.png", "results.csv", "results.md"]
+  for p in written:
+    assert os.path.getsize(p) > 0
+  check_png(out / "figure2_pretrain.png")
+  h, w, _ = check_png(out / "figure3_transfer.png")
+  assert h > 500   # a 2 x 2 grid of panels
+
+  results = read_results(out / "results.csv")
+  cell = results[("transfer", "hlp", "+x")]
+  assert cell["seeds"] == "3"
+  # Seeds 0, 1, 2 are 0/1000/2000 shifted by 100 * seed.
+  assert float(cell["final_return_mean"]) == pytest.approx(2100.0)
+  assert float(cell["jumpstart_mean"]) == pytest.approx(100.0)
+  assert float(cell["auc_mean"]) == pytest.approx(1100.0)
+  for q in ("final_return", "auc", "jumpstart"):
+    low, mean, high = (float(cell[f"{q}_{s}"]) for s in ("ci_low", "mean", "ci_high"))
+    assert low <= mean <= high and low < high
+
+  minus_y = results[("transfer", "hlp", "-y")]
+  assert minus_y["threshold_reached"] == "2"
+  assert float(minus_y["steps_to_threshold_median"]) == pytest.approx(1_500_000)
+  never = results[("transfer", "finetune", "-y")]
+  assert never["threshold_reached"] == "0" and never["steps_to_threshold_median"] == ""
+
+  zeroshot = results[("transfer", "zeroshot", "+y")]   # no variance over seeds: CI is the value
+  assert float(zeroshot["final_return_ci_low"]) == float(zeroshot["final_return_ci_high"]) == 300.0
+
+  pretrain = results[("pretrain", "pretrain", "any")]
+  assert pretrain["seeds"] == "2"
+  assert float(pretrain["final_return_mean"]) == pytest.approx(5500.0)
+  assert pretrain["threshold_reached"] == "1"
+  assert float(pretrain["steps_to_threshold_median"]) == pytest.approx(3_000_000)
+
+  md = (out / "results.md").read_text()
+  assert "| -y | hlp | 3 |" in md and "2/3 seeds reached; median 1,500,000" in md
+  assert "| -y | finetune | 3 |" in md and "not reached (0/3 seeds)" in md
+  assert "## Pretraining" in md and "1/2 seeds reached; median 3,000,000" in md
+  # 4 directions x 3 methods + header and separator.
+  assert sum(line.startswith("| +") or line.startswith("| -") for line in md.splitlines()) == 12
+
+
+def test_seed_quantities_by_hand():
+  linear = figures.Curve("r", "hlp", "+x", 0, np.array([0.0, 1e6, 2e6]),
+                         np.array([0.0, 1000.0, 2000.0]))
+  assert figures.auc(linear) == pytest.approx(1000.0)
+  assert figures.jumpstart(linear) == 0.0 and figures.final_return(linear) == 2000.0
+  # Uneven spacing: trapezoid area 1 + 4 over span 3, not the mean of the points (4/3).
+  uneven = figures.Curve("r", "hlp", "+x", 0, np.array([0.0, 1.0, 3.0]), np.array([0.0, 2.0, 2.0]))
+  assert figures.auc(uneven) == pytest.approx(5.0 / 3.0)
+  assert figures.steps_to_threshold(uneven, threshold=2.0) == 1.0
+  assert figures.steps_to_threshold(uneven, threshold=2.5) is None
+
+
+def test_bootstrap_edge_cases():
+  mean, low, high = figures.bootstrap_mean_ci([5.0])
+  assert mean == 5.0 and math.isnan(low) and math.isnan(high)
+  assert figures.bootstrap_mean_ci([2.0, 2.0, 2.0]) == (2.0, 2.0, 2.0)
+  mean, low, high = figures.bootstrap_mean_ci([1.0, 2.0, 3.0, 10.0])
+  assert low <= mean <= high and low < high
+
+
+def test_single_seed_table_prints_na(tmp_path):
+  run = tmp_path / "pretrain-one"
+  write_run(str(run), "pretrain", [row("pretrain", "any", 0, t, r)
+                                   for t, r in zip(STEPS, (0.0, 1000.0, 2000.0))])
+  written = figures.make_figures([str(run)], str(tmp_path / "out"))
+  assert [os.path.basename(p) for p in written] == ["figure2_pretrain.png", "results.md",
+                                                    "results.csv"]
+  assert "2000.0 [n/a]" in (tmp_path / "out" / "results.md").read_text()
+
+
+def test_no_runs_raises(tmp_path, capsys):
+  empty = tmp_path / "runs"
+  empty.mkdir()
+  with pytest.raises(ValueError, match="no runs found under .*make pretrain"):
+    figures.make_figures(None, str(tmp_path / "out"), root=str(empty))
+  assert figures.main(["--root", str(empty)]) == 2
+  assert "no runs found" in capsys.readouterr().err
