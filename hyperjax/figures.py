@@ -26,10 +26,11 @@ from hyperjax.runio import read_config, read_metrics
 THRESHOLD = 6000.0            # the Ant source task counts as solved at this eval return
 NAMED_DIRECTIONS = ("+x", "-x", "+y", "-y")
 METHOD_ORDER = ("hlp", "finetune", "scratch", "zeroshot")
-METHOD_COLORS = {"hlp": "#0072B2", "finetune": "#D55E00", "scratch": "#009E73",
-                 "zeroshot": "#555555", "pretrain": "#0072B2"}
-# Okabe-Ito colours (colour-blind safe) for runs and methods without a fixed colour.
-EXTRA_COLORS = ("#E69F00", "#CC79A7", "#56B4E9", "#F0E442", "#000000", "#882255", "#44AA99")
+# Okabe-Ito colours (colour-blind safe); the known methods keep theirs in every figure.
+PALETTE = ("#0072B2", "#D55E00", "#009E73", "#E69F00", "#CC79A7", "#56B4E9", "#000000",
+           "#882255", "#44AA99")
+METHOD_COLORS = {"hlp": PALETTE[0], "finetune": PALETTE[1], "scratch": PALETTE[2],
+                 "zeroshot": "#555555"}
 STYLE = {
     "figure.dpi": 150,
     "savefig.dpi": 150,
@@ -244,15 +245,13 @@ def _is_zeroshot(method: str) -> bool:
   return method == "zeroshot" or method.startswith("zeroshot-")
 
 
-def _colors(names: list[str]) -> dict[str, str]:
-  """Fixed colours for the known methods, then the Okabe-Ito cycle, stable across panels."""
-  colors, extra = {}, 0
-  for name in names:
-    if name in METHOD_COLORS and METHOD_COLORS[name] not in colors.values():
-      colors[name] = METHOD_COLORS[name]
-    else:
-      colors[name] = EXTRA_COLORS[extra % len(EXTRA_COLORS)]
-      extra += 1
+def _colors(names: list[str], fixed: dict[str, str] | None = None) -> dict[str, str]:
+  """``fixed`` colours where given, then the unused palette colours in order (cycling)."""
+  fixed = METHOD_COLORS if fixed is None else fixed
+  colors = {n: fixed[n] for n in names if n in fixed}
+  free = [c for c in PALETTE if c not in colors.values()] or list(PALETTE)
+  for i, name in enumerate(n for n in names if n not in colors):
+    colors[name] = free[i % len(free)]
   return colors
 
 
@@ -313,7 +312,7 @@ def _format_axes(ax) -> None:
 def figure_pretrain(runs: list[str], out_png: str, threshold: float = THRESHOLD) -> str:
   """Figure 2: LLP pretraining eval return vs env steps, mean +- s.e. over seeds, one line per run
   directory, with the solve threshold as a dashed line. Returns ``out_png``."""
-  loaded = [r for r in _load(_expand(runs)) if r.curves]
+  loaded = _load(_expand(runs))
   if not loaded:
     raise ValueError("figure_pretrain: none of the given runs has eval rows")
   plt = _pyplot()
@@ -323,7 +322,7 @@ def figure_pretrain(runs: list[str], out_png: str, threshold: float = THRESHOLD)
       curves = [c for c in run.curves if c.method == method]
       name = run.label if method == "pretrain" else f"{run.label} ({method})"
       lines.append((name, curves))
-  colors = _colors([name for name, _ in lines])
+  colors = _colors([name for name, _ in lines], fixed={})
   with plt.rc_context(STYLE):
     fig, ax = plt.subplots(figsize=(5.0, 3.3))
     for name, curves in lines:
@@ -382,11 +381,12 @@ def figure_transfer(runs: list[str], out_png: str) -> str:
           _plot_band(ax, cell, colors[method], labels[method])
       ax.set_title(_direction_title(direction))
       _format_axes(ax)
-    for ax in list(axes.flat)[len(directions):]:
-      ax.set_visible(False)
-    for ax in axes[-1]:
-      ax.tick_params(labelbottom=True)
-    handles, names = {}, {}
+    for i, ax in enumerate(axes.flat):
+      if i >= len(directions):
+        ax.set_visible(False)
+      elif i + ncols >= len(directions):   # nothing below it: it shows the step ticks
+        ax.tick_params(labelbottom=True)
+    handles = {}
     for ax in axes.flat:
       for h, name in zip(*ax.get_legend_handles_labels()):
         handles.setdefault(name, h)
@@ -395,8 +395,11 @@ def figure_transfer(runs: list[str], out_png: str) -> str:
     fig.supylabel(_return_label(loaded), fontsize=STYLE["axes.labelsize"])
     fig.suptitle("Transfer to new task directions (mean \u00b1 s.e. over seeds)",
                  fontsize=STYLE["axes.titlesize"] + 1)
-    fig.tight_layout(rect=(0, 0.07, 1, 1))
-    fig.legend([handles[n] for n in names], names, loc="lower center", ncol=min(len(names), 4),
+    fig.tight_layout()
+    # Below the x label; savefig's tight bbox grows the canvas to hold it.
+    max_ncol = 3 if ncols == 2 else 5   # no wider than the panels
+    ncol = len(names) if len(names) <= max_ncol else math.ceil(len(names) / 2)
+    fig.legend([handles[n] for n in names], names, loc="upper center", ncol=ncol,
                bbox_to_anchor=(0.5, 0.0))
     _makedirs_for(out_png)
     fig.savefig(out_png)
@@ -542,7 +545,8 @@ def results_table(runs: list[str], out_md: str, out_csv: str,
 
 def make_figures(runs: list[str] | None = None, out_dir: str = os.path.join("runs", "figures"),
                  root: str = "runs", threshold: float = THRESHOLD) -> list[str]:
-  """Figure 2, Figure 3 and the results table of ``runs`` (None: every run under ``root``).
+  """Figure 2, Figure 3 and the results table of ``runs`` (None or []: every run under ``root``;
+  a folder that is not itself a run stands for the runs below it).
 
   Writes ``figure2_pretrain.png``, ``figure3_transfer.png``, ``results.md`` and ``results.csv``
   into ``out_dir``; a figure with no runs of its kind is skipped with a printed note.
@@ -553,8 +557,8 @@ def make_figures(runs: list[str] | None = None, out_dir: str = os.path.join("run
   Raises:
     ValueError: when no runs are found.
   """
-  paths = discover_runs(root) if runs is None else _expand(runs)
-  where = root if runs is None else ", ".join(runs)
+  paths = discover_runs(root) if not runs else _expand(runs)   # [] (bare --runs) as None
+  where = root if not runs else ", ".join(runs)
   loaded = _load(paths)
   if not loaded:
     raise ValueError(f"no runs found under {where.rstrip('/')}/: run `make pretrain` first")

@@ -9,7 +9,7 @@ many seeds, traced hyperparameters and task directions as one program. The CLI d
 Evaluation costs no extra sequential steps: ``num_eval_envs`` eval envs are stepped in the same
 batched env step as the training envs, acting deterministically with a snapshot of the policy
 taken at the start of the chunk; each runs one full episode per chunk (a chunk is at least one
-episode long). So the eval row of chunk k scores the policy after k chunks of learning, the first
+episode long) from its own fixed initial state, drawn at init. So the eval row of chunk k scores the policy after k chunks of learning, the first
 row is the jump-start (untrained or transferred policy) and ``evaluate`` scores the final policy.
 """
 
@@ -106,6 +106,17 @@ def make_train(cfg: Config, env, policy: Policy) -> Trainer:
     state, _ = jax.lax.scan(body, state, None, length=cfg.warmup_iters)
     return state
 
+  def reset_eval_envs(env_state):
+    """Puts the eval envs back at their own first states (drawn at init): every eval point scores
+    the policy from the same ``num_eval_envs`` initial states, and no reset is compiled here."""
+    info = env_state.info
+    def back(first, current):
+      return current.at[num_envs:].set(first[num_envs:])
+    pipeline_state = jax.tree.map(back, info["first_pipeline_state"], env_state.pipeline_state)
+    info = dict(info, steps=info["steps"].at[num_envs:].set(0))
+    return env_state.replace(pipeline_state=pipeline_state,
+                             obs=back(info["first_obs"], env_state.obs), info=info)
+
   def noise_std(hp: HParams):
     if num_envs == 1:
       return hp.expl_noise[None]
@@ -114,9 +125,8 @@ def make_train(cfg: Config, env, policy: Policy) -> Trainer:
 
   def chunk(state: TrainState, hp: HParams, frozen):
     """Evaluation chunk: ``iters_per_chunk`` iterations; eval envs run one episode alongside."""
-    key, key_reset = jax.random.split(state.key)
-    eval_reset = reset_fn(jax.random.split(key_reset, num_eval), hp.task)
-    env_state = jax.tree.map(lambda a, b: a.at[num_envs:].set(b), state.env_state, eval_reset)
+    key = state.key
+    env_state = reset_eval_envs(state.env_state)
     snapshot, snapshot_stats = state.learner.policy, stats_of(state.learner)
     std = noise_std(hp)[:, None]
     zeros = jnp.zeros((num_eval,))
@@ -172,9 +182,8 @@ def make_train(cfg: Config, env, policy: Policy) -> Trainer:
     return state, metrics
 
   def evaluate(state: TrainState, hp: HParams, frozen):
-    """One deterministic episode in each of ``num_eval_envs`` fresh envs (the final eval point)."""
-    key = jax.random.fold_in(state.key, 1)
-    env_state = reset_fn(jax.random.split(key, num_eval), hp.task)
+    """One deterministic episode in each of the ``num_eval_envs`` eval envs (the final eval)."""
+    env_state = jax.tree.map(lambda x: x[num_envs:], reset_eval_envs(state.env_state))
     params, stats = state.learner.policy, stats_of(state.learner)
 
     def body(carry, _):

@@ -1,0 +1,127 @@
+"""Hyperparameter sweep: a grid x seeds, each group of static settings as ONE vmapped program.
+
+Traced fields (learning rates, noise, tau, gamma, reward scale) are vmapped over; static fields
+(batch size, n-step, widths, ...) change the compiled program, so each static combination is its
+own program. Writes ``sweep.csv`` (one row per grid point and seed, final eval return) and
+``sweep.md`` (grid points ranked by mean final eval return) into the output folder.
+
+  python experiments/sweep.py --preset smoke --env point --grid actor_lr=1e-4,1e-3 tau=0.005,0.05 --seeds 2
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import itertools
+import json
+import os
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+import jax
+import numpy as np
+
+from hyperjax import runio
+from hyperjax.commands import build_env
+from hyperjax.config import TRACED_FIELDS, Config, make_config
+from hyperjax.ddpg import make_actor_policy
+from hyperjax.runner import run_training, stack_hparams
+
+DEFAULT_GRID = ["actor_lr=1e-4,3e-4,1e-3", "expl_noise=0.1,0.3"]
+
+
+def parse_grid(items):
+  fields = {f.name: f for f in dataclasses.fields(Config)}
+  grid = {}
+  for item in items:
+    if "=" not in item:
+      raise ValueError(f"grid item {item!r} must look like name=v1,v2")
+    name, values = item.split("=", 1)
+    name = name.strip().replace("-", "_")
+    if name not in fields:
+      raise ValueError(f"unknown config field {name!r} in the grid")
+    default = fields[name].default
+    parse = type(default) if default is not None and not isinstance(default, tuple) else str
+    if isinstance(default, bool):
+      parse = lambda v: v.lower() in ("1", "true", "yes")
+    if isinstance(default, tuple):
+      parse = lambda v: tuple(int(x) for x in v.split("x"))
+    grid[name] = [parse(v) if parse is not int else int(float(v)) for v in values.split(",")]
+  return grid
+
+
+def main(argv=None):
+  p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+  p.add_argument("--preset", default=None)
+  p.add_argument("--env", default=None)
+  p.add_argument("--seeds", type=int, default=2)
+  p.add_argument("--steps", type=int, default=None)
+  p.add_argument("--out", default=None)
+  p.add_argument("--grid", nargs="*", default=None, help="name=v1,v2 ... (default: "
+                 + " ".join(DEFAULT_GRID) + ")")
+  p.add_argument("--set", nargs="*", default=[], help="fixed overrides name=value")
+  p.add_argument("--quiet", action="store_true")
+  args = p.parse_args(argv)
+  try:
+    grid = parse_grid(args.grid or DEFAULT_GRID)
+    fixed = {k: v[0] for k, v in parse_grid(args.set).items()}
+    preset = args.preset or ("fast" if jax.default_backend() != "cpu" else "cpu")
+    static_names = [n for n in grid if n not in TRACED_FIELDS]
+    traced_names = [n for n in grid if n in TRACED_FIELDS]
+    base = dict(fixed, **({"env": args.env} if args.env else {}))
+    combos_static = list(itertools.product(*[grid[n] for n in static_names]))
+    combos_traced = list(itertools.product(*[grid[n] for n in traced_names]))
+    cfgs = [make_config(preset, steps=args.steps, **base, **dict(zip(static_names, cs)))
+            for cs in combos_static]
+  except ValueError as e:
+    print(f"sweep: error: {e}", file=sys.stderr)
+    return 2
+  out = runio.new_run_dir("sweep", args.out)
+  results, all_rows = [], []
+  for cs, cfg in zip(combos_static, cfgs):
+    env = build_env(cfg)
+    policy = make_actor_policy(env.observation_size, env.action_size, cfg.actor_hidden,
+                               cfg.layer_norm)
+    points = [dict(zip(static_names, cs), **dict(zip(traced_names, ct))) for ct in combos_traced]
+    batch = [(i, cfg.seed + s) for i in range(len(points)) for s in range(args.seeds)]
+    hps = stack_hparams([dataclasses.replace(cfg, **{k: points[i][k] for k in traced_names})
+                         .validate().hparams() for i, _ in batch])
+    keys = jax.numpy.stack([jax.random.PRNGKey(s) for _, s in batch])
+    labels = [dict(method=json.dumps(points[i]), direction="any", seed=s) for i, s in batch]
+    res = run_training(cfg, env, policy, keys, hps, {}, labels, quiet=args.quiet,
+                       title=f"sweep {dict(zip(static_names, cs))}")
+    all_rows += res.rows
+    final = np.asarray(res.final["eval_return"])
+    for b, (i, s) in enumerate(batch):
+      curve = [r["eval_return"] for r in res.rows[b::len(batch)]]
+      results.append(dict(point=points[i], seed=s, final=float(final[b]),
+                          best=float(max(curve)), wall_s=res.wall_s))
+  with open(os.path.join(out, "curves.csv"), "w") as f:
+    f.write("point,seed,env_steps,eval_return,wall_s\n")
+    for r in all_rows:
+      f.write(f"\"{r['method']}\",{r['seed']},{r['env_steps']},{r['eval_return']:.2f},{r['wall_s']}\n")
+  with open(os.path.join(out, "sweep.csv"), "w") as f:
+    names = static_names + traced_names
+    f.write(",".join(names + ["seed", "final_eval_return", "best_eval_return", "wall_s"]) + "\n")
+    for r in results:
+      f.write(",".join([str(r["point"][n]) for n in names]
+                       + [str(r["seed"]), f"{r['final']:.2f}", f"{r['best']:.2f}", f"{r['wall_s']:.1f}"]) + "\n")
+  ranked = {}
+  for r in results:
+    ranked.setdefault(json.dumps(r["point"]), []).append(r["final"])
+  lines = ["| rank | grid point | seeds | final eval return (mean ± s.e.) |", "|---|---|---|---|"]
+  order = sorted(ranked.items(), key=lambda kv: -np.mean(kv[1]))
+  for rank, (point, finals) in enumerate(order, 1):
+    se = np.std(finals, ddof=1) / np.sqrt(len(finals)) if len(finals) > 1 else 0.0
+    lines.append(f"| {rank} | {point} | {len(finals)} | {np.mean(finals):.1f} ± {se:.1f} |")
+  with open(os.path.join(out, "sweep.md"), "w") as f:
+    f.write("\n".join(lines) + "\n")
+  print("\n".join(lines))
+  print(f"sweep: wrote {out}/sweep.csv and {out}/sweep.md")
+  return 0
+
+
+if __name__ == "__main__":
+  sys.exit(main())
