@@ -114,6 +114,8 @@ def build_parser() -> argparse.ArgumentParser:
   p.add_argument("--out", default=None, help="run directory (default: a new one under runs/)")
   p.add_argument("--force", action="store_true", help="write into an existing --out directory")
   p.add_argument("--quiet", action="store_true", help="no progress lines")
+  p.add_argument("--time-limit", type=float, default=None,
+                 help="stop after the chunk that ends past this many seconds (default: none)")
   _add_config_options(p, skip=("steps", "method"))
 
   t = sub.add_parser("transfer", help="train an HLP (or a baseline) on target directions",
@@ -129,6 +131,8 @@ def build_parser() -> argparse.ArgumentParser:
   t.add_argument("--out", default=None, help="run directory (default: a new one under runs/)")
   t.add_argument("--force", action="store_true", help="write into an existing --out directory")
   t.add_argument("--quiet", action="store_true", help="no progress lines")
+  t.add_argument("--time-limit", type=float, default=None,
+                 help="stop after the chunk that ends past this many seconds (default: none)")
   _add_config_options(t, skip=("steps", "method", "direction"))
 
   f = sub.add_parser("figures", help="Figure 2, Figure 3 and the results table from runs",

@@ -50,7 +50,8 @@ def pretrain(args) -> str:
         f"{len(seeds)} seed(s), device {jax.devices()[0].device_kind})")
   try:
     result = run_training(cfg, env, policy, _keys(seeds), stack_hparams([hp] * len(seeds)), {},
-                          labels, writer=writer, quiet=args.quiet, title="pretrain")
+                          labels, writer=writer, quiet=args.quiet, title="pretrain",
+                          time_limit_s=args.time_limit)
   finally:
     writer.close()
   checkpoint.save_tree(os.path.join(run_dir, "llp"), checkpoint.llp_tree(result.state.learner))
@@ -141,7 +142,7 @@ def transfer(args) -> str:
         _zeroshot(cfg, env, policy, keys, hps, frozen, labels, writer)
         continue
       result = run_training(cfg, env, policy, keys, hps, frozen, labels, writer=writer,
-                            quiet=args.quiet, title=method)
+                            quiet=args.quiet, title=method, time_limit_s=args.time_limit)
       checkpoint.save_tree(os.path.join(run_dir, method), result.state.learner.policy)
   finally:
     writer.close()

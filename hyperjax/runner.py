@@ -44,13 +44,16 @@ def _fmt_steps(n: float) -> str:
 
 def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict], *,
                  writer=None, quiet: bool = False, title: str = "train",
-                 on_chunk: Callable | None = None, log=print) -> RunResult:
+                 on_chunk: Callable | None = None, log=print,
+                 time_limit_s: float | None = None) -> RunResult:
   """Runs init, warm-up, ``num_chunks`` chunks and the final evaluation for a batch of runs.
 
   Args:
     keys: (B, 2) PRNG keys. hparams: HParams with leading axis B. frozen: tree with leading axis
       B (or {}). labels: B dicts with ``method``, ``direction``, ``seed`` for the metric rows.
     on_chunk: called as ``on_chunk(chunk_index, state)`` after each chunk (checkpoints).
+    time_limit_s: stop after the first chunk that ends past this wall-clock budget (compile
+      included); the final evaluation still runs and the rows say how far the run got.
 
   Raises:
     NonFiniteError: a loss or parameter became non-finite (message names step and quantity).
@@ -59,7 +62,12 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
   t0 = time.perf_counter()
   init = jax.jit(jax.vmap(trainer.init))
   warmup = jax.jit(jax.vmap(trainer.warmup), donate_argnums=0)
-  chunk = jax.jit(jax.vmap(trainer.chunk), donate_argnums=0)
+  # The chunk runs inside a length-1 lax.scan, as in ``trainer.train``, so that XLA compiles the
+  # same loop body in both paths and the host loop reproduces the single call (tested).
+  def one_chunk(state, hp, frozen):
+    state, metrics = jax.lax.scan(lambda s, _: trainer.chunk(s, hp, frozen), state, None, length=1)
+    return state, jax.tree.map(lambda x: x[0], metrics)
+  chunk = jax.jit(jax.vmap(one_chunk), donate_argnums=0)
   evaluate = jax.jit(jax.vmap(trainer.evaluate))
   state = init(keys, hparams, frozen)
   state = jax.tree.map(jnp.copy, state)   # un-alias brax's shared reset arrays before donating
@@ -97,6 +105,11 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
       sys.stdout.flush()
     if on_chunk is not None:
       on_chunk(k, state)
+    if time_limit_s is not None and time.perf_counter() - t0 > time_limit_s and k + 1 < cfg.num_chunks:
+      steps_at = steps_at[: k + 2]
+      log(f"[{title}] time limit of {time_limit_s:.0f}s reached after chunk {k + 1}: stopping at "
+          f"{_fmt_steps(steps_at[-1])} env steps")
+      break
   final = jax.device_get(evaluate(state, hparams, frozen))
   jax.block_until_ready(state)
   wall = time.perf_counter() - t0

@@ -1,8 +1,9 @@
 """The MJX Ant: task rewards from measured and hand-set velocities, contact forces, episode ends.
 
-MJX compiles slowly on a CPU (~10-20 s per jitted function), so the module compiles four
-functions in all: a vmapped reset and step of the default Ant (every direction in one batch) and an
-unbatched reset and step of the contact-force Ant, shared through module-scoped fixtures.
+MJX compiles slowly on a CPU (~10-20 s per jitted function), so the module compiles five
+functions in all: a vmapped reset and step of the default Ant (every direction in one batch), an
+unbatched reset and step of the contact-force Ant, shared through module-scoped fixtures, and one
+converged forward pass to check the contact forces against MuJoCo.
 """
 
 import math
@@ -13,9 +14,12 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
+from mujoco import mjx
 
 from hyperjax.envs import make_env, task_vector
 from hyperjax.envs.ant import AntTask, _ant_xml_path
+
+pytestmark = pytest.mark.filterwarnings("ignore:Brax System:UserWarning")
 
 # One batch: every direction from the same seed (identical physics, so only the task term differs),
 # then two more source-task envs from other seeds.
@@ -26,6 +30,16 @@ EPISODE_LENGTH = 5
 METRIC_KEYS = {"speed", "task_velocity", "x_position", "y_position"}
 FUSED_BODIES = [2, 5, 8, 11]  # Ant-v3's jointless upper legs, fused into the torso by Brax
 FEET = [4, 7, 10, 13]
+
+
+# XLA's CPU backend spends most of an MJX compile in LLVM optimisation; these options halve it (the
+# compiled code runs a little slower, which a few steps do not notice). Accelerators compile as usual.
+FAST_COMPILE = {"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive_passes": True}
+
+
+def _jit(fn):
+  options = FAST_COMPILE if jax.default_backend() == "cpu" else None
+  return jax.jit(fn, compiler_options=options)
 
 
 def _tasks(directions):
@@ -73,8 +87,8 @@ def ant():
     traces["step"] += 1
     return env.step(state, action)
 
-  reset = jax.jit(jax.vmap(reset_fn))
-  step = jax.jit(jax.vmap(step_fn))
+  reset = _jit(jax.vmap(reset_fn))
+  step = _jit(jax.vmap(step_fn))
   first = reset(_keys(SEEDS), _tasks(DIRECTIONS))
   return SimpleNamespace(env=env, reset=reset, step=step, traces=traces, first=first,
                          dt=float(env.dt), healthy_reward=env.unwrapped._healthy_reward,
@@ -84,7 +98,7 @@ def ant():
 @pytest.fixture(scope="module")
 def contact_ant():
   env = make_env("ant", direction="-x", contact_forces=True)
-  return SimpleNamespace(env=env, reset=jax.jit(env.reset), step=jax.jit(env.step),
+  return SimpleNamespace(env=env, reset=_jit(env.reset), step=_jit(env.step),
                          dt=float(env.dt))
 
 
@@ -192,7 +206,7 @@ def test_unhealthy_terminates_and_resets(ant):
 
 
 def test_time_limit_truncates_with_the_true_final_obs(ant):
-  action = jnp.full((len(DIRECTIONS), 8), 0.2)
+  action = jnp.full((len(DIRECTIONS), 8), 0.2, jnp.float32)  # strong float32: a weak one retraces
   state = ant.first
   for t in range(1, EPISODE_LENGTH):
     state = ant.step(state, action)
@@ -222,10 +236,12 @@ def test_contact_forces_observation_and_cost(contact_ant):
   assert set(state.metrics) == METRIC_KEYS
   key = jax.random.PRNGKey(1)
   contact_costs = []
-  for _ in range(4):
+  for _ in range(12):  # the ant drops onto its feet within the first few steps
     key, key_action = jax.random.split(key)
-    action = jax.random.uniform(key_action, (8,), minval=-1.0, maxval=1.0)
+    # Gentle actions: full-range random torques make this ant jump out of healthy_z_range.
+    action = jax.random.uniform(key_action, (8,), minval=-0.3, maxval=0.3)
     next_state = contact_ant.step(state, action)
+    assert float(next_state.done) == 0.0
     obs = np.asarray(next_state.obs)
     ps = next_state.pipeline_state
     np.testing.assert_array_equal(obs[:27], np.concatenate([ps.q[2:], ps.qd]))
@@ -241,7 +257,7 @@ def test_contact_forces_observation_and_cost(contact_ant):
     state = next_state
   # The ant stands on its feet: contact forces and their cost are really there (and far above the
   # tolerance above, so a missing contact cost would fail).
-  assert max(contact_costs) > 1e-3
+  assert max(contact_costs) > 1e-3, contact_costs
   assert np.any(np.abs(forces[FEET]) > 0.0)
 
 
@@ -259,3 +275,29 @@ def test_one_compiled_step_serves_every_direction(ant):
   # One trace each for every test of this module (run in file order): the reset state and a
   # stepped state have one type, and the task is data.
   assert ant.traces == {"reset": 1, "step": 1}
+
+
+def test_contact_forces_match_mujoco_on_the_unfused_ant(contact_ant):
+  """MJX's post-constraint RNE on Brax's fused Ant, mapped to 14 bodies, equals MuJoCo's
+  ``mj_rnePostConstraint`` on the unfused model (Ant-v3's bodies), with a converged solver."""
+  model = mujoco.MjModel.from_xml_path(str(_ant_xml_path()))
+  model.opt.solver = mujoco.mjtSolver.mjSOL_NEWTON
+  model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_EULERDAMP
+  model.opt.iterations, model.opt.ls_iterations, model.opt.tolerance = 100, 50, 1e-12
+  data = mujoco.MjData(model)
+  state = contact_ant.reset(jax.random.PRNGKey(0))
+  for _ in range(20):  # step until the ant stands on some of its feet
+    state = contact_ant.step(state, jnp.full((8,), 0.1, jnp.float32))
+    ps = state.pipeline_state
+    data.qpos[:], data.qvel[:], data.ctrl[:] = ps.qpos, ps.qvel, ps.ctrl
+    mujoco.mj_forward(model, data)
+    if data.ncon >= 2:
+      break
+  mujoco.mj_rnePostConstraint(model, data)
+
+  converged = {"opt.iterations": 100, "opt.ls_iterations": 50, "opt.tolerance": 1e-12}
+  ant = AntTask(contact_forces=True, contact_force_range=(-1e6, 1e6))  # no clipping
+  ant.sys = ant.sys.tree_replace(converged)
+  forces = np.asarray(_jit(lambda p: ant._clipped_contact_forces(mjx.forward(ant.sys, p)))(ps))
+  assert data.ncon > 0 and np.abs(data.cfrc_ext).max() > 1.0
+  np.testing.assert_allclose(forces, data.cfrc_ext, atol=1e-3 * np.abs(data.cfrc_ext).max())

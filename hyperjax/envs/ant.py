@@ -5,10 +5,15 @@ Model and solver are those of ``brax.envs.ant.Ant`` for backend 'mjx' (brax's ``
 Reward (the paper's speed rewards, see ``hyperjax.envs.tasks``):
 ``task_velocity(task, v_xy) + healthy_reward - ctrl_cost_weight * ||a||^2
 [- contact_cost_weight * ||clip(cfrc_ext)||^2]``, with ``v_xy`` the torso's planar displacement
-over one env step divided by dt (as Brax's Ant computes its forward velocity).
+over one env step divided by dt (Brax's Ant forward velocity, in x and y).
 Terminates (unhealthy) when the torso height leaves ``healthy_z_range``.
 Observation: ``[qpos[2:], qvel]`` (27 dims); with ``contact_forces=True`` the Gym Ant-v3 layout,
 27 + 14 bodies x 6 clipped external contact forces (111 dims).
+
+The torso position is read from the free joint, ``q[:3]`` (which is the torso's ``xpos``), not from
+``pipeline_state.x.pos[0]`` as Brax's Ant does: Brax's MJX pipeline fills ``x`` from the forward
+pass *before* the last substep's integration, so ``x`` lags ``q`` by one substep, and on the first
+step after a reset (whose ``x`` does not lag) it would measure only 4 of the 5 substeps' motion.
 """
 
 from __future__ import annotations

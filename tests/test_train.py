@@ -1,0 +1,109 @@
+"""The trainer on the cheap point task: it learns, seeds differ, vmap == single runs,
+host-loop chunks == one call, and the chunk body is traced once."""
+
+import chex
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from hyperjax.config import make_config
+from hyperjax.ddpg import make_actor_policy
+from hyperjax.envs import make_env
+from hyperjax.runner import run_training, stack_hparams
+from hyperjax.train import make_train
+
+
+def _setup(**overrides):
+  cfg = make_config("smoke", env="point", **overrides)
+  env = make_env("point", cfg.direction, cfg.episode_length)
+  policy = make_actor_policy(env.observation_size, env.action_size, cfg.actor_hidden,
+                             cfg.layer_norm)
+  return cfg, env, policy
+
+
+@pytest.fixture(scope="module")
+def learned():
+  cfg, env, policy = _setup(steps=44_800)
+  trainer = make_train(cfg, env, policy)
+  state, metrics = jax.jit(trainer.train)(jax.random.PRNGKey(0), cfg.hparams(), {})
+  return cfg, metrics
+
+
+def test_ddpg_learns_point_source_task(learned):
+  cfg, metrics = learned
+  returns = np.asarray(metrics["chunks"]["eval_return"])
+  final = float(metrics["final"]["eval_return"])
+  # Random policy scores ~0-150; full speed (5.66 m/s diagonal) for 100 steps is ~540.
+  assert returns[0] < 200
+  assert final > 300, (returns, final)
+  assert bool(np.all(metrics["chunks"]["finite"]))
+
+
+def test_eval_uses_full_episodes(learned):
+  cfg, metrics = learned
+  np.testing.assert_allclose(metrics["chunks"]["eval_length"], cfg.episode_length)
+
+
+def _run_pair(cfg, env, policy, seeds):
+  trainer = make_train(cfg, env, policy)
+  keys = jnp.stack([jax.random.PRNGKey(s) for s in seeds])
+  hps = stack_hparams([cfg.hparams()] * len(seeds))
+  return jax.jit(jax.vmap(trainer.train, in_axes=(0, 0, None)))(keys, hps, {})
+
+
+def test_vmapped_seeds_match_single_runs_and_differ():
+  cfg, env, policy = _setup(steps=9_600)
+  state, metrics = _run_pair(cfg, env, policy, [0, 1])
+  trainer = make_train(cfg, env, policy)
+  single = jax.jit(trainer.train)
+  for b, seed in enumerate([0, 1]):
+    s_state, s_metrics = single(jax.random.PRNGKey(seed), cfg.hparams(), {})
+    chex.assert_trees_all_close(jax.tree.map(lambda x: x[b], state.learner.policy),
+                                s_state.learner.policy, rtol=1e-4, atol=1e-5)
+    np.testing.assert_allclose(metrics["final"]["eval_return"][b],
+                               s_metrics["final"]["eval_return"], rtol=1e-3)
+  a, b = [jax.tree.map(lambda x: x[i], state.learner.policy) for i in (0, 1)]
+  assert any(not np.allclose(x, y) for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)))
+
+
+def test_host_loop_matches_single_call():
+  cfg, env, policy = _setup(steps=9_600)
+  state, metrics = _run_pair(cfg, env, policy, [3])
+  labels = [dict(method="pretrain", direction="any", seed=3)]
+  res = run_training(cfg, env, policy, jnp.stack([jax.random.PRNGKey(3)]),
+                     stack_hparams([cfg.hparams()]), {}, labels, quiet=True)
+  chex.assert_trees_all_close(res.state.learner.policy, state.learner.policy, rtol=1e-4, atol=1e-5)
+  chex.assert_trees_all_close(res.state.learner.critic, state.learner.critic, rtol=1e-4, atol=1e-5)
+  np.testing.assert_allclose([r["eval_return"] for r in res.rows[:-1]],
+                             metrics["chunks"]["eval_return"][0], rtol=1e-3)
+  np.testing.assert_allclose(res.rows[-1]["eval_return"], metrics["final"]["eval_return"][0],
+                             rtol=1e-3)
+
+
+def test_chunk_is_traced_once():
+  cfg, env, policy = _setup(steps=9_600)
+  trainer = make_train(cfg, env, policy)
+  chunk = jax.jit(chex.assert_max_traces(trainer.chunk, n=1))
+  hp = cfg.hparams()
+  state = jax.jit(trainer.warmup)(jax.jit(trainer.init)(jax.random.PRNGKey(0), hp, {}), hp, {})
+  for _ in range(3):
+    state, _ = chunk(state, hp, {})
+  # Another value of a traced hyperparameter must not retrace either.
+  state, _ = chunk(state, hp.replace(actor_lr=jnp.float32(1e-2)), {})
+  chex.clear_trace_counter()
+
+
+def test_vmap_over_traced_hyperparameters_is_one_program():
+  cfg, env, policy = _setup(steps=9_600)
+  trainer = make_train(cfg, env, policy)
+  lrs = [1e-4, 3e-3]
+  hps = stack_hparams([cfg.hparams().replace(actor_lr=jnp.float32(lr), critic_lr=jnp.float32(lr))
+                       for lr in lrs])
+  keys = jnp.stack([jax.random.PRNGKey(0)] * 2)
+  train = jax.jit(jax.vmap(trainer.train, in_axes=(0, 0, None)))
+  state, metrics = train(keys, hps, {})
+  assert train._cache_size() == 1
+  # Same seed, different learning rates: different critics.
+  c0, c1 = [jax.tree.map(lambda x: x[i], state.learner.critic) for i in (0, 1)]
+  assert any(not np.allclose(x, y) for x, y in zip(jax.tree.leaves(c0), jax.tree.leaves(c1)))
