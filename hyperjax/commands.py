@@ -114,7 +114,9 @@ def transfer(args) -> str:
     raise UsageError(f"{', '.join(clash)} must match the LLP's ({llp_dir}); drop the option")
   base = dict(TRANSFER_OVERRIDES.get(preset, {}), **inherited)
   base.update(overrides)
-  cfgs = {m: make_config(preset, steps=args.steps, method=m, direction=dirs[0], **base)
+  if args.steps is not None:
+    base["steps"] = args.steps
+  cfgs = {m: make_config(preset, method=m, direction=dirs[0], **base)
           for m in methods}
   cfg0 = cfgs[methods[0]]
   env = build_env(cfg0)
