@@ -1,0 +1,134 @@
+"""Hyperarchical transfer on the point task: identity start for every modulation variant, frozen
+LLP bitwise unchanged with non-zero HLP gradients, and an HLP that learns a target direction."""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from hyperjax import networks
+from hyperjax.config import make_config
+from hyperjax.ddpg import make_actor_policy, make_losses
+from hyperjax.envs import make_env
+from hyperjax.modulation import MODULATIONS
+from hyperjax.normalize import RunningStats, init_stats
+from hyperjax.runner import stack_hparams
+from hyperjax.train import make_train
+from hyperjax.transfer import make_policy
+
+
+def _random_llp(key, obs_size=4, action_size=2, hidden=(16, 16), layer_norm=True):
+  actor = networks.actor_init(key, obs_size, action_size, hidden, layer_norm)
+  stats = RunningStats(jnp.arange(obs_size, dtype=jnp.float32) * 0.1,
+                       jnp.ones((obs_size,)) * 2.0, jnp.float32(10.0))
+  return {"actor": actor, "obs_stats": stats}
+
+
+def _cfgs(modulation="hadamard", layer_norm=True, **kw):
+  llp_cfg = make_config("smoke", env="point", actor_hidden=(16, 16), layer_norm=layer_norm)
+  cfg = make_config("smoke", env="point", actor_hidden=(16, 16), layer_norm=layer_norm,
+                    method="hlp", modulation=modulation, hyper_hidden=(8,), **kw)
+  return cfg, llp_cfg
+
+
+@pytest.mark.parametrize("modulation", MODULATIONS)
+@pytest.mark.parametrize("layer_norm", [True, False])
+def test_identity_start(modulation, layer_norm):
+  cfg, llp_cfg = _cfgs(modulation, layer_norm)
+  frozen = _random_llp(jax.random.PRNGKey(0), layer_norm=layer_norm)
+  policy = make_policy(cfg, llp_cfg, 4, 2)
+  params = policy.init(jax.random.PRNGKey(1), frozen)
+  obs = jax.random.normal(jax.random.PRNGKey(2), (32, 4)) * 3.0
+  stats = RunningStats(jnp.zeros(4), jnp.ones(4) * 5.0, jnp.float32(3.0))   # HLP's own stats
+  hlp_action = policy.apply(params, frozen, obs, stats)
+  from hyperjax.normalize import normalize
+  llp_action = networks.actor_apply(frozen["actor"], normalize(frozen["obs_stats"], obs))
+  np.testing.assert_array_equal(hlp_action, llp_action)
+
+
+def test_modulating_one_layer_only():
+  cfg, llp_cfg = _cfgs("film", modulate_layers=(1,))
+  frozen = _random_llp(jax.random.PRNGKey(0))
+  params = make_policy(cfg, llp_cfg, 4, 2).init(jax.random.PRNGKey(1), frozen)
+  assert list(params["heads"]) == ["1"]
+  assert params["heads"]["1"]["kernel"].shape == (8, 2 * 16)   # FiLM: scale and shift
+
+
+def test_hlp_gradient_flows_through_frozen_llp():
+  cfg, llp_cfg = _cfgs()
+  frozen = _random_llp(jax.random.PRNGKey(0))
+  policy = make_policy(cfg, llp_cfg, 4, 2)
+  params = policy.init(jax.random.PRNGKey(1), frozen)
+  _, actor_loss = make_losses(cfg, policy)
+  critic = networks.critic_init(jax.random.PRNGKey(3), 4, 2, (16,), False)
+  from hyperjax.buffer import Batch
+  from hyperjax.ddpg import LearnerState
+  learner = LearnerState(params, params, critic, critic, None, None, init_stats(4),
+                         jnp.zeros((), jnp.int32))
+  obs = jax.random.normal(jax.random.PRNGKey(4), (64, 4))
+  batch = Batch(obs, jnp.zeros((64, 2)), jnp.zeros(64), obs, jnp.ones(64))
+  grads = jax.grad(lambda p: actor_loss(p, learner, frozen, batch)[0])(params)
+  # The heads start at zero, so a non-zero head gradient can only come through the LLP.
+  for head in grads["heads"].values():
+    assert float(jnp.abs(head["kernel"]).sum()) > 0
+  assert set(grads) == {"trunk", "heads"}   # no LLP parameter is a trainable leaf
+
+
+@pytest.fixture(scope="module")
+def pretrained_llp():
+  cfg = make_config("smoke", env="point", steps=44_800)
+  env = make_env("point", None, cfg.episode_length)
+  policy = make_actor_policy(env.observation_size, env.action_size, cfg.actor_hidden,
+                             cfg.layer_norm)
+  trainer = make_train(cfg, env, policy)
+  state, metrics = jax.jit(trainer.train)(jax.random.PRNGKey(0), cfg.hparams(), {})
+  frozen = {"actor": state.learner.policy, "obs_stats": state.learner.obs_stats}
+  assert float(metrics["final"]["eval_return"]) > 250   # it learned to run somewhere
+  return cfg, jax.device_get(frozen)
+
+
+def test_hlp_learns_target_directions_above_zeroshot(pretrained_llp):
+  llp_cfg, frozen = pretrained_llp
+  base = dict(env="point", steps=32_000, actor_hidden=llp_cfg.actor_hidden,
+              layer_norm=llp_cfg.layer_norm, obs_norm=llp_cfg.obs_norm)
+  cfg = make_config("smoke", method="hlp", **base)
+  zs_cfg = make_config("smoke", method="zeroshot", **base)
+  env = make_env("point", None, cfg.episode_length)
+
+  # Where does the LLP run? Target +x (the paper's kind of task) and the opposite of its heading.
+  zs_trainer = make_train(zs_cfg, env, make_policy(zs_cfg, llp_cfg, 4, 2))
+  heading = _heading(env, frozen)
+  opposite = float(np.degrees(np.arctan2(-heading[1], -heading[0])))
+  directions = ["+x", str(opposite)]
+  hps = stack_hparams([dataclasses.replace(cfg, direction=d).hparams() for d in directions])
+  keys = jnp.stack([jax.random.PRNGKey(7)] * 2)
+  frozen_copy = jax.tree.map(np.array, frozen)
+
+  zs = jax.jit(jax.vmap(lambda k, h: zs_trainer.evaluate(zs_trainer.init(k, h, frozen), h,
+                                                          frozen)))(keys, hps)
+  policy = make_policy(cfg, llp_cfg, 4, 2)
+  trainer = make_train(cfg, env, policy)
+  state, metrics = jax.jit(jax.vmap(trainer.train, in_axes=(0, 0, None)))(keys, hps, frozen)
+
+  zs_ret, hlp_ret = np.asarray(zs["eval_return"]), np.asarray(metrics["final"]["eval_return"])
+  jump = np.asarray(metrics["chunks"]["eval_return"][:, 0])
+  np.testing.assert_allclose(jump, zs_ret, rtol=1e-4, atol=1e-3)   # identity start = zero-shot
+  assert hlp_ret[1] > zs_ret[1] + 200, (zs_ret, hlp_ret)   # reverses the LLP's heading
+  assert hlp_ret[0] > max(zs_ret[0], 0.0) + 10.0 or hlp_ret[0] > 300, (zs_ret, hlp_ret)
+  # The frozen LLP is bitwise unchanged and is not part of the trained state.
+  jax.tree.map(np.testing.assert_array_equal, frozen, frozen_copy)
+  assert set(state.learner.policy) == {"trunk", "heads"}
+
+
+def _heading(env, frozen):
+  from hyperjax.normalize import normalize
+  state = jax.jit(env.reset)(jax.random.PRNGKey(0))
+  step = jax.jit(env.step)
+  act = jax.jit(lambda obs: networks.actor_apply(frozen["actor"],
+                                                 normalize(frozen["obs_stats"], obs)))
+  for _ in range(50):
+    state = step(state, act(state.obs))
+  v = np.asarray(state.pipeline_state[2:])
+  return v / (np.linalg.norm(v) + 1e-9)
