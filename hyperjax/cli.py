@@ -167,9 +167,25 @@ def default_preset(preset, log=print) -> str:
   return "cpu"
 
 
+def _attach_dash_directions(argv):
+  """``--dir -x`` as ``--dir=-x``: argparse would take a value that starts with '-' (and is not a
+  number) for an unknown option and fail with "expected one argument"."""
+  out, i = [], 0
+  while i < len(argv):
+    token = argv[i]
+    if (token.startswith("--dir") and "--direction".startswith(token) and i + 1 < len(argv)
+        and argv[i + 1].startswith("-") and not argv[i + 1].startswith("--")):
+      out.append(f"{token}={argv[i + 1]}")
+      i += 2
+    else:
+      out.append(token)
+      i += 1
+  return out
+
+
 def main(argv=None) -> int:
   parser = build_parser()
-  args = parser.parse_args(argv)
+  args = parser.parse_args(_attach_dash_directions(sys.argv[1:] if argv is None else list(argv)))
   try:
     if args.command == "pretrain":
       from hyperjax.commands import pretrain

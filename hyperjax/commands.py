@@ -25,7 +25,10 @@ def build_env(cfg):
 
 
 def _keys(seeds):
-  return jax.numpy.stack([jax.random.PRNGKey(s) for s in seeds])
+  try:
+    return jax.numpy.stack([jax.random.PRNGKey(s) for s in seeds])
+  except OverflowError:
+    raise UsageError(f"seeds {seeds[0]}..{seeds[-1]} do not fit in a 64-bit integer") from None
 
 
 def pretrain(args) -> str:
@@ -38,8 +41,9 @@ def pretrain(args) -> str:
   overrides = _config_overrides(args, skip=("steps", "method"))
   cfg = make_config(preset, steps=args.steps, **overrides)
   env = build_env(cfg)
-  run_dir = runio.new_run_dir("pretrain", args.out, args.force)
   seeds = [cfg.seed + i for i in range(args.seeds)]
+  keys = _keys(seeds)   # a bad seed fails here, before the run directory exists
+  run_dir = runio.new_run_dir("pretrain", args.out, args.force)
   runio.write_config(run_dir, "pretrain", cfg, preset=preset, seeds=seeds)
   policy = make_actor_policy(env.observation_size, env.action_size, cfg.actor_hidden,
                              cfg.layer_norm)
@@ -49,7 +53,7 @@ def pretrain(args) -> str:
   print(f"[pretrain] run directory {run_dir} (preset {preset}, {cfg.env}, "
         f"{len(seeds)} seed(s), device {jax.devices()[0].device_kind})")
   try:
-    result = run_training(cfg, env, policy, _keys(seeds), stack_hparams([hp] * len(seeds)), {},
+    result = run_training(cfg, env, policy, keys, stack_hparams([hp] * len(seeds)), {},
                           labels, writer=writer, quiet=args.quiet, title="pretrain",
                           time_limit_s=args.time_limit)
   finally:
@@ -122,9 +126,10 @@ def transfer(args) -> str:
   env = build_env(cfg0)
   check_llp_fits(llp_cfg, frozen_all, env.observation_size, env.action_size)
   n_llp = jax.tree.leaves(frozen_all)[0].shape[0]
+  seeds = [cfg0.seed + i for i in range(args.seeds)]
+  _keys(seeds)   # a bad seed fails here, before the run directory exists
 
   run_dir = runio.new_run_dir("transfer", args.out, args.force)
-  seeds = [cfg0.seed + i for i in range(args.seeds)]
   runio.write_config(run_dir, "transfer", cfg0, preset=preset, seeds=seeds, directions=dirs,
                      methods=methods, llp=os.path.abspath(llp_dir),
                      configs={m: c.to_dict() for m, c in cfgs.items()})

@@ -223,7 +223,7 @@ TRANSFER_OVERRIDES = {
                 buffer_size=256_000),
     "paper": dict(steps=1_000_000),
     "fast": dict(steps=1_024_000, num_envs=128, eval_every=128_000, warmup_steps=16_384,
-                 buffer_size=1_024_000, batch_size=4096, updates_per_step=8),
+                 buffer_size=1_024_000, batch_size=2048, updates_per_step=4),
 }
 
 
