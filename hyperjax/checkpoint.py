@@ -65,3 +65,60 @@ def llp_tree(learner) -> dict:
   s = learner.obs_stats
   return {"actor": learner.policy,
           "obs_stats": {"mean": s.mean, "var": s.var, "count": s.count}}
+
+
+# Whole training state (resume) -------------------------------------------------------------------
+# ``ckpt_dir/chunk-000005/`` holds the flattened state (orbax) and ``progress.json``. It is written
+# as ``chunk-000005.tmp`` and renamed when complete, so a kill mid-write leaves the previous
+# checkpoint as the newest complete one; only the newest two are kept.
+
+def save_state(ckpt_dir: str, chunks_done: int, state, progress: dict) -> str:
+  import shutil
+  os.makedirs(ckpt_dir, exist_ok=True)
+  final = os.path.join(ckpt_dir, f"chunk-{chunks_done:06d}")
+  tmp = final + ".tmp"
+  shutil.rmtree(tmp, ignore_errors=True)
+  os.makedirs(tmp)
+  leaves = jax.tree.leaves(state)
+  save_tree(os.path.join(tmp, "state"), {f"{i:05d}": leaf for i, leaf in enumerate(leaves)})
+  with open(os.path.join(tmp, "progress.json"), "w") as f:
+    json.dump(dict(progress, num_leaves=len(leaves)), f)
+    f.flush()
+    os.fsync(f.fileno())
+  shutil.rmtree(final, ignore_errors=True)
+  os.replace(tmp, final)
+  for old in sorted(_complete(ckpt_dir))[:-2]:
+    shutil.rmtree(os.path.join(ckpt_dir, old), ignore_errors=True)
+  return final
+
+
+def _complete(ckpt_dir: str) -> list[str]:
+  if not os.path.isdir(ckpt_dir):
+    return []
+  return [d for d in os.listdir(ckpt_dir) if d.startswith("chunk-") and not d.endswith(".tmp")
+          and os.path.isfile(os.path.join(ckpt_dir, d, "progress.json"))]
+
+
+def latest_state(ckpt_dir: str) -> str | None:
+  """The newest complete checkpoint directory in ``ckpt_dir``, or None."""
+  done = sorted(_complete(ckpt_dir))
+  return os.path.join(ckpt_dir, done[-1]) if done else None
+
+
+def load_state(path: str, template):
+  """Restores a state saved by ``save_state`` into the structure of ``template``."""
+  import jax.numpy as jnp
+  with open(os.path.join(path, "progress.json")) as f:
+    progress = json.load(f)
+  flat = load_tree(os.path.join(path, "state"))
+  leaves, treedef = jax.tree.flatten(template)
+  if len(flat) != len(leaves) or progress.get("num_leaves") != len(leaves):
+    raise ValueError(f"checkpoint {path} does not match this run's state ({len(flat)} arrays, "
+                     f"expected {len(leaves)})")
+  restored = []
+  for i, leaf in enumerate(leaves):
+    value = flat[f"{i:05d}"]
+    if tuple(value.shape) != tuple(leaf.shape):
+      raise ValueError(f"checkpoint {path}: array {i} has shape {value.shape}, expected {leaf.shape}")
+    restored.append(jnp.asarray(value, dtype=leaf.dtype))
+  return jax.tree.unflatten(treedef, restored), progress

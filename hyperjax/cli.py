@@ -114,6 +114,10 @@ def build_parser() -> argparse.ArgumentParser:
   p.add_argument("--out", default=None, help="run directory (default: a new one under runs/)")
   p.add_argument("--force", action="store_true", help="write into an existing --out directory")
   p.add_argument("--quiet", action="store_true", help="no progress lines")
+  p.add_argument("--resume", default=None, metavar="RUN_DIR",
+                 help="carry on a killed run from its newest checkpoint (other options are ignored)")
+  p.add_argument("--ckpt-every", type=_parse_int, default=None,
+                 help="checkpoint the whole training state every N chunks, 0: never (default: 5)")
   p.add_argument("--time-limit", type=float, default=None,
                  help="stop after the chunk that ends past this many seconds (default: none)")
   _add_config_options(p, skip=("steps", "method"))
@@ -121,7 +125,7 @@ def build_parser() -> argparse.ArgumentParser:
   t = sub.add_parser("transfer", help="train an HLP (or a baseline) on target directions",
                      description="Transfer a pretrained LLP to target directions with the HLP, "
                      "fine-tuning, scratch or zero-shot; one compiled program per method.")
-  t.add_argument("--dir", required=True, dest="dirs",
+  t.add_argument("--dir", default=None, dest="dirs",
                  help="target direction(s): +x, -x, +y, -y, degrees, a comma list, or all")
   t.add_argument("--method", default="hlp", help=f"one of {', '.join(METHODS)}, a comma list, or all")
   t.add_argument("--llp", default=None, help="pretrain run directory (default: the newest under runs/)")
@@ -131,6 +135,10 @@ def build_parser() -> argparse.ArgumentParser:
   t.add_argument("--out", default=None, help="run directory (default: a new one under runs/)")
   t.add_argument("--force", action="store_true", help="write into an existing --out directory")
   t.add_argument("--quiet", action="store_true", help="no progress lines")
+  t.add_argument("--resume", default=None, metavar="RUN_DIR",
+                 help="carry on a killed run from its newest checkpoint (other options are ignored)")
+  t.add_argument("--ckpt-every", type=_parse_int, default=None,
+                 help="checkpoint the whole training state every N chunks, 0: never (default: 5)")
   t.add_argument("--time-limit", type=float, default=None,
                  help="stop after the chunk that ends past this many seconds (default: none)")
   _add_config_options(t, skip=("steps", "method", "direction"))

@@ -5,14 +5,16 @@ from __future__ import annotations
 
 import dataclasses
 import glob
+import json
 import os
+import warnings
 
 import jax
 import numpy as np
 
 from hyperjax import checkpoint, runio
 from hyperjax.cli import DIRECTIONS, UsageError, _config_overrides, default_preset
-from hyperjax.config import METHODS, TRANSFER_OVERRIDES, make_config
+from hyperjax.config import METHODS, TRANSFER_OVERRIDES, Config, make_config
 from hyperjax.envs import direction_label, make_env, parse_direction
 
 INHERITED_FROM_LLP = ("env", "contact_forces", "episode_length", "actor_hidden", "obs_norm",
@@ -21,7 +23,9 @@ INHERITED_FROM_LLP = ("env", "contact_forces", "episode_length", "actor_hidden",
 
 def build_env(cfg):
   options = {"contact_forces": cfg.contact_forces} if cfg.env == "ant" else {}
-  return make_env(cfg.env, cfg.direction, cfg.episode_length, **options)
+  with warnings.catch_warnings():   # brax's "not actively maintained" notice: noise on stderr
+    warnings.filterwarnings("ignore", message="Brax System", category=UserWarning)
+    return make_env(cfg.env, cfg.direction, cfg.episode_length, **options)
 
 
 def _keys(seeds):
@@ -35,16 +39,23 @@ def pretrain(args) -> str:
   """Runs LLP pretraining; returns the run directory."""
   from hyperjax.ddpg import make_actor_policy
   from hyperjax.runner import run_training, stack_hparams
-  if args.seeds <= 0:
-    raise UsageError(f"--seeds must be positive, got {args.seeds}")
-  preset = default_preset(args.preset)
-  overrides = _config_overrides(args, skip=("steps", "method"))
-  cfg = make_config(preset, steps=args.steps, **overrides)
-  env = build_env(cfg)
-  seeds = [cfg.seed + i for i in range(args.seeds)]
-  keys = _keys(seeds)   # a bad seed fails here, before the run directory exists
-  run_dir = runio.new_run_dir("pretrain", args.out, args.force)
-  runio.write_config(run_dir, "pretrain", cfg, preset=preset, seeds=seeds)
+  if getattr(args, "resume", None):
+    run_dir, meta = _resume_meta(args.resume, "pretrain")
+    cfg, preset, seeds = Config.from_dict(meta["config"]), meta["preset"], meta["seeds"]
+    if os.path.isdir(os.path.join(run_dir, "llp")):
+      raise UsageError(f"{run_dir} is already complete (it has llp/); nothing to resume")
+    env, keys = build_env(cfg), _keys(seeds)
+  else:
+    if args.seeds <= 0:
+      raise UsageError(f"--seeds must be positive, got {args.seeds}")
+    preset = default_preset(args.preset)
+    overrides = _config_overrides(args, skip=("steps", "method"))
+    cfg = make_config(preset, steps=args.steps, **overrides)
+    env = build_env(cfg)
+    seeds = [cfg.seed + i for i in range(args.seeds)]
+    keys = _keys(seeds)   # a bad seed fails here, before the run directory exists
+    run_dir = runio.new_run_dir("pretrain", args.out, args.force)
+    runio.write_config(run_dir, "pretrain", cfg, preset=preset, seeds=seeds)
   policy = make_actor_policy(env.observation_size, env.action_size, cfg.actor_hidden,
                              cfg.layer_norm)
   hp = cfg.hparams()
@@ -55,13 +66,38 @@ def pretrain(args) -> str:
   try:
     result = run_training(cfg, env, policy, keys, stack_hparams([hp] * len(seeds)), {},
                           labels, writer=writer, quiet=args.quiet, title="pretrain",
-                          time_limit_s=args.time_limit)
+                          time_limit_s=args.time_limit, ckpt_dir=os.path.join(run_dir, "ckpt"),
+                          ckpt_every=_ckpt_every(args), resume=bool(getattr(args, "resume", None)))
   finally:
     writer.close()
   checkpoint.save_tree(os.path.join(run_dir, "llp"), checkpoint.llp_tree(result.state.learner))
   print(f"[pretrain] wrote {run_dir}/llp (LLP params + observation statistics), "
         f"{run_dir}/metrics.csv; wall {result.wall_s:.1f}s (chunk compile {result.compile_s:.1f}s)")
   return run_dir
+
+
+def _ckpt_every(args) -> int:
+  every = getattr(args, "ckpt_every", None)
+  every = 5 if every is None else every
+  if every < 0:
+    raise UsageError(f"--ckpt-every must be >= 0, got {every}")
+  return every
+
+
+def _resume_meta(run_dir: str, kind: str):
+  """The run directory and its config.json for ``--resume``; one-line errors otherwise."""
+  if not os.path.isdir(run_dir) or not os.path.isfile(os.path.join(run_dir, "config.json")):
+    raise UsageError(f"cannot resume {run_dir}: not a run directory (no config.json)")
+  try:
+    meta = runio.read_config(run_dir)
+  except (OSError, ValueError) as e:
+    raise UsageError(f"cannot resume {run_dir}: config.json is unreadable ({e})") from None
+  if meta.get("kind") != kind:
+    raise UsageError(f"cannot resume {run_dir} with `{kind}`: it is a {meta.get('kind')} run")
+  if not os.path.isfile(os.path.join(run_dir, "metrics.csv")):
+    with open(os.path.join(run_dir, "metrics.csv"), "w") as f:
+      f.write(",".join(runio.METRIC_COLUMNS) + "\n")
+  return run_dir, meta
 
 
 def newest_pretrain_run(root: str = "runs") -> str:
@@ -104,42 +140,63 @@ def transfer(args) -> str:
   """Runs each method on every (direction, seed) as one vmapped program; returns the run dir."""
   from hyperjax.runner import run_training, stack_hparams
   from hyperjax.transfer import check_llp_fits, make_policy
-  if args.seeds <= 0:
-    raise UsageError(f"--seeds must be positive, got {args.seeds}")
-  dirs = parse_dirs(args.dirs)
-  methods = parse_methods(args.method)
-  llp_dir = args.llp or newest_pretrain_run()
-  llp_cfg, frozen_all = checkpoint.load_llp(llp_dir)
-  preset = default_preset(args.preset)
-  overrides = _config_overrides(args, skip=("steps", "method", "direction"))
-  inherited = {k: getattr(llp_cfg, k) for k in INHERITED_FROM_LLP if k not in overrides}
-  clash = [k for k in INHERITED_FROM_LLP if k in overrides and overrides[k] != getattr(llp_cfg, k)]
-  if clash:
-    raise UsageError(f"{', '.join(clash)} must match the LLP's ({llp_dir}); drop the option")
-  base = dict(TRANSFER_OVERRIDES.get(preset, {}), **inherited)
-  base.update(overrides)
-  if args.steps is not None:
-    base["steps"] = args.steps
-  cfgs = {m: make_config(preset, method=m, direction=dirs[0], **base)
-          for m in methods}
-  cfg0 = cfgs[methods[0]]
-  env = build_env(cfg0)
+  resume = getattr(args, "resume", None)
+  if resume:
+    run_dir, meta = _resume_meta(resume, "transfer")
+    dirs, methods, seeds, preset = meta["directions"], meta["methods"], meta["seeds"], meta["preset"]
+    llp_dir = meta["llp"]
+    llp_cfg, frozen_all = checkpoint.load_llp(llp_dir)
+    cfgs = {m: Config.from_dict(c) for m, c in meta["configs"].items()}
+    cfg0 = cfgs[methods[0]]
+    env = build_env(cfg0)
+  else:
+    if args.seeds <= 0:
+      raise UsageError(f"--seeds must be positive, got {args.seeds}")
+    dirs = parse_dirs(args.dirs)
+    methods = parse_methods(args.method)
+    llp_dir = args.llp or newest_pretrain_run()
+    llp_cfg, frozen_all = checkpoint.load_llp(llp_dir)
+    preset = default_preset(args.preset)
+    overrides = _config_overrides(args, skip=("steps", "method", "direction"))
+    inherited = {k: getattr(llp_cfg, k) for k in INHERITED_FROM_LLP if k not in overrides}
+    clash = [k for k in INHERITED_FROM_LLP if k in overrides and overrides[k] != getattr(llp_cfg, k)]
+    if clash:
+      raise UsageError(f"{', '.join(clash)} must match the LLP's ({llp_dir}); drop the option")
+    base = dict(TRANSFER_OVERRIDES.get(preset, {}), **inherited)
+    base.update(overrides)
+    if args.steps is not None:
+      base["steps"] = args.steps
+    cfgs = {m: make_config(preset, method=m, direction=dirs[0], **base) for m in methods}
+    cfg0 = cfgs[methods[0]]
+    env = build_env(cfg0)
   check_llp_fits(llp_cfg, frozen_all, env.observation_size, env.action_size)
   n_llp = jax.tree.leaves(frozen_all)[0].shape[0]
-  seeds = [cfg0.seed + i for i in range(args.seeds)]
-  _keys(seeds)   # a bad seed fails here, before the run directory exists
-
-  run_dir = runio.new_run_dir("transfer", args.out, args.force)
-  runio.write_config(run_dir, "transfer", cfg0, preset=preset, seeds=seeds, directions=dirs,
-                     methods=methods, llp=os.path.abspath(llp_dir),
-                     configs={m: c.to_dict() for m, c in cfgs.items()})
+  ckpt_every = _ckpt_every(args)
+  if not resume:
+    seeds = [cfg0.seed + i for i in range(args.seeds)]
+    _keys(seeds)   # a bad seed fails here, before the run directory exists
+    run_dir = runio.new_run_dir("transfer", args.out, args.force)
+    runio.write_config(run_dir, "transfer", cfg0, preset=preset, seeds=seeds, directions=dirs,
+                       methods=methods, llp=os.path.abspath(llp_dir),
+                       configs={m: c.to_dict() for m, c in cfgs.items()})
   batch = [(d, i, s) for d in dirs for i, s in enumerate(seeds)]
   frozen = jax.tree.map(lambda x: x[np.array([i % n_llp for _, i, _ in batch])], frozen_all)
   writer = runio.MetricsWriter(run_dir)
   print(f"[transfer] run directory {run_dir}: LLP {llp_dir}, directions {', '.join(dirs)}, "
         f"methods {', '.join(methods)}, {len(seeds)} seed(s) (preset {preset})")
+  done_path = os.path.join(run_dir, "methods_done.json")
+  done = json.load(open(done_path)) if resume and os.path.isfile(done_path) else {}
+  if resume:
+    ckpt_of = {m: checkpoint.latest_state(os.path.join(run_dir, "ckpt", m)) for m in methods}
+    pending = [m for m in methods if m not in done]
+    if not pending:
+      raise UsageError(f"{run_dir} is already complete; nothing to resume")
+    if ckpt_of[pending[0]] is None:   # killed before the method's first checkpoint: redo it
+      writer.truncate(max(done.values(), default=len(",".join(runio.METRIC_COLUMNS)) + 1))
   try:
     for method in methods:
+      if method in done:
+        continue
       cfg = cfgs[method]
       policy = make_policy(cfg, llp_cfg, env.observation_size, env.action_size)
       hps = stack_hparams([dataclasses.replace(cfg, direction=d).hparams() for d, _, _ in batch])
@@ -147,10 +204,16 @@ def transfer(args) -> str:
       keys = _keys([s for _, _, s in batch])
       if method == "zeroshot":
         _zeroshot(cfg, env, policy, keys, hps, frozen, labels, writer)
-        continue
-      result = run_training(cfg, env, policy, keys, hps, frozen, labels, writer=writer,
-                            quiet=args.quiet, title=method, time_limit_s=args.time_limit)
-      checkpoint.save_tree(os.path.join(run_dir, method), result.state.learner.policy)
+      else:
+        result = run_training(cfg, env, policy, keys, hps, frozen, labels, writer=writer,
+                              quiet=args.quiet, title=method, time_limit_s=args.time_limit,
+                              ckpt_dir=os.path.join(run_dir, "ckpt", method),
+                              ckpt_every=ckpt_every, resume=bool(resume))
+        checkpoint.save_tree(os.path.join(run_dir, method), result.state.learner.policy)
+      done[method] = writer.size()
+      with open(done_path + ".tmp", "w") as f:
+        json.dump(done, f)
+      os.replace(done_path + ".tmp", done_path)
   finally:
     writer.close()
   print(f"[transfer] wrote {run_dir}/metrics.csv and params of {', '.join(methods)}")

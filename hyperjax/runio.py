@@ -93,6 +93,14 @@ class MetricsWriter:
             self.tb.add_scalar(f"{key}/{tag}", value, row["env_steps"])
       self.tb.flush()
 
+  def size(self) -> int:
+    return os.path.getsize(self.path)
+
+  def truncate(self, size: int) -> None:
+    """Cuts metrics.csv back to ``size`` bytes (its size at a checkpoint) before resuming."""
+    with open(self.path, "r+") as f:
+      f.truncate(size)
+
   def close(self) -> None:
     if self.tb is not None:
       self.tb.close()

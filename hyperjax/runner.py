@@ -45,36 +45,55 @@ def _fmt_steps(n: float) -> str:
 def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict], *,
                  writer=None, quiet: bool = False, title: str = "train",
                  on_chunk: Callable | None = None, log=print,
-                 time_limit_s: float | None = None) -> RunResult:
+                 time_limit_s: float | None = None, ckpt_dir: str | None = None,
+                 ckpt_every: int = 0, resume: bool = False) -> RunResult:
   """Runs init, warm-up, ``num_chunks`` chunks and the final evaluation for a batch of runs.
 
   Args:
     keys: (B, 2) PRNG keys. hparams: HParams with leading axis B. frozen: tree with leading axis
       B (or {}). labels: B dicts with ``method``, ``direction``, ``seed`` for the metric rows.
-    on_chunk: called as ``on_chunk(chunk_index, state)`` after each chunk (checkpoints).
+    on_chunk: called as ``on_chunk(chunk_index, state)`` after each chunk.
     time_limit_s: stop after the first chunk that ends past this wall-clock budget (compile
       included); the final evaluation still runs and the rows say how far the run got.
+    ckpt_dir, ckpt_every: save the whole training state every ``ckpt_every`` chunks (0: never).
+    resume: continue from the newest complete checkpoint in ``ckpt_dir`` (if any); metrics.csv
+      is cut back to what it held at that checkpoint, so the finished run's rows and params are
+      those of an uninterrupted run (bitwise on the CPU).
 
   Raises:
     NonFiniteError: a loss or parameter became non-finite (message names step and quantity).
   """
+  from hyperjax import checkpoint
   trainer = make_train(cfg, env, policy)
   t0 = time.perf_counter()
   init = jax.jit(jax.vmap(trainer.init))
   warmup = jax.jit(jax.vmap(trainer.warmup), donate_argnums=0)
   # The chunk runs inside a length-1 lax.scan, as in ``trainer.train``, so that XLA compiles the
-  # same loop body in both paths and the host loop reproduces the single call (tested).
+  # same loop body in both paths.
   def one_chunk(state, hp, frozen):
     state, metrics = jax.lax.scan(lambda s, _: trainer.chunk(s, hp, frozen), state, None, length=1)
     return state, jax.tree.map(lambda x: x[0], metrics)
   chunk = jax.jit(jax.vmap(one_chunk), donate_argnums=0)
   evaluate = jax.jit(jax.vmap(trainer.evaluate))
-  state = init(keys, hparams, frozen)
-  state = jax.tree.map(jnp.copy, state)   # un-alias brax's shared reset arrays before donating
+
+  start_chunk, wall_offset = 0, 0.0
+  restored = checkpoint.latest_state(ckpt_dir) if (resume and ckpt_dir) else None
+  if restored is not None:
+    template = jax.eval_shape(init, keys, hparams, frozen)
+    state, progress = checkpoint.load_state(restored, template)
+    start_chunk, wall_offset = progress["chunks_done"], progress["wall_s"]
+    if writer is not None:
+      writer.truncate(progress["metrics_bytes"])
+    if not quiet:
+      log(f"[{title}] resumed from {restored} after chunk {start_chunk}/{cfg.num_chunks}")
+  else:
+    state = init(keys, hparams, frozen)
+    state = jax.tree.map(jnp.copy, state)   # un-alias brax's shared reset arrays before donating
   t_compile = time.perf_counter()
   chunk_compiled = chunk.lower(state, hparams, frozen).compile()
   compile_s = time.perf_counter() - t_compile
-  state = warmup(state, hparams, frozen)
+  if restored is None:
+    state = warmup(state, hparams, frozen)
   steps_at = eval_env_steps(cfg)
   total = cfg.total_steps
   rows = []
@@ -84,25 +103,30 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
         f"{cfg.iters_per_chunk} iterations x {cfg.num_envs} envs = {_fmt_steps(total)} env steps "
         f"each; chunk compiled in {compile_s:.1f}s")
   t_loop = time.perf_counter()
-  for k in range(cfg.num_chunks):
+  for k in range(start_chunk, cfg.num_chunks):
     state, metrics = chunk_compiled(state, hparams, frozen)
     metrics = jax.device_get(metrics)
-    wall = time.perf_counter() - t0
-    new_rows = _rows(labels, metrics, steps_at[k], wall)
+    wall = wall_offset + time.perf_counter() - t0
     _check_finite(metrics, labels, steps_at[k + 1])
+    new_rows = _rows(labels, metrics, steps_at[k], wall)
     rows += new_rows
     if writer is not None:
       writer.write(new_rows)
     if not quiet:
       done_steps = steps_at[k + 1]
-      rate = (done_steps - steps_at[0]) * batch / max(time.perf_counter() - t_loop, 1e-9)
-      eta = (cfg.num_chunks - k - 1) * (time.perf_counter() - t_loop) / (k + 1)
+      elapsed = max(time.perf_counter() - t_loop, 1e-9)
+      rate = (done_steps - steps_at[start_chunk]) * batch / elapsed
+      eta = (cfg.num_chunks - k - 1) * elapsed / (k + 1 - start_chunk)
       ret = np.asarray(metrics["eval_return"])
       log(f"[{title}] chunk {k + 1}/{cfg.num_chunks}  env steps {_fmt_steps(done_steps)}"
           f"/{_fmt_steps(total)}  {rate / 1e3:.0f}k steps/s  eval return (at "
           f"{_fmt_steps(steps_at[k])}) {ret.mean():.1f} (min {ret.min():.1f}, max {ret.max():.1f}"
           f" over {batch})  ETA {eta:.0f}s")
       sys.stdout.flush()
+    if ckpt_dir and ckpt_every > 0 and (k + 1) % ckpt_every == 0 and k + 1 < cfg.num_chunks:
+      checkpoint.save_state(ckpt_dir, k + 1, state, dict(
+          chunks_done=k + 1, wall_s=wall,
+          metrics_bytes=writer.size() if writer is not None else 0))
     if on_chunk is not None:
       on_chunk(k, state)
     if time_limit_s is not None and time.perf_counter() - t0 > time_limit_s and k + 1 < cfg.num_chunks:
@@ -112,7 +136,7 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
       break
   final = jax.device_get(evaluate(state, hparams, frozen))
   jax.block_until_ready(state)
-  wall = time.perf_counter() - t0
+  wall = wall_offset + time.perf_counter() - t0
   final_rows = _rows(labels, final, steps_at[-1], wall)
   rows += final_rows
   if writer is not None:

@@ -1,0 +1,364 @@
+"""The command line through a subprocess (``python -m hyperjax``): bad input ends in one line on
+stderr and exit code 2 with nothing written; a fuzz of invalid options never shows a traceback;
+pretrain, transfer, figures and ``make pretrain`` write the run directories they promise."""
+
+import concurrent.futures
+import csv
+import dataclasses
+import glob
+import json
+import os
+import random
+import shutil
+import subprocess
+import sys
+import time
+
+import jax
+import numpy as np
+import pytest
+
+from hyperjax import checkpoint, cli
+from hyperjax.config import Config
+from hyperjax.runio import METRIC_COLUMNS
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+POINT = ("--preset", "smoke", "--env", "point")
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def cli_env() -> dict:
+  """The test process's env (conftest's JAX_PLATFORMS=cpu and fast-compile XLA_FLAGS) + the repo."""
+  env = dict(os.environ)
+  env["PYTHONPATH"] = os.pathsep.join(p for p in (REPO, env.get("PYTHONPATH")) if p)
+  env["JAX_PLATFORMS"] = "cpu"
+  assert "xla_backend_optimization_level" in env.get("XLA_FLAGS", "")
+  return env
+
+
+def run_cli(args, cwd, timeout=600) -> subprocess.CompletedProcess:
+  return subprocess.run([sys.executable, "-m", "hyperjax", *map(str, args)], cwd=str(cwd),
+                        env=cli_env(), capture_output=True, text=True, timeout=timeout)
+
+
+def assert_ok(proc):
+  assert proc.returncode == 0, f"exit {proc.returncode}\n{proc.stdout}\n{proc.stderr}"
+  assert "Traceback" not in proc.stdout + proc.stderr
+
+
+def snapshot(root) -> dict:
+  """Every file under ``root`` with its size, mtime and content (to see that nothing changed)."""
+  out = {}
+  for dirpath, dirnames, filenames in os.walk(root):
+    out[os.path.relpath(dirpath, root)] = sorted(dirnames)
+    for name in filenames:
+      path = os.path.join(dirpath, name)
+      with open(path, "rb") as f:
+        out[os.path.relpath(path, root)] = (os.stat(path).st_mtime_ns, f.read())
+  return out
+
+
+def read_rows(run_dir):
+  with open(os.path.join(run_dir, "metrics.csv")) as f:
+    reader = csv.DictReader(f)
+    return reader.fieldnames, list(reader)
+
+
+def assert_pretrain_run(run_dir, num_seeds, env_name):
+  """config.json with every field, metrics.csv rows, TensorBoard events, a loadable llp/."""
+  with open(os.path.join(run_dir, "config.json")) as f:
+    meta = json.load(f)
+  assert meta["kind"] == "pretrain"
+  assert set(meta["config"]) == {f.name for f in dataclasses.fields(Config)}
+  cfg = Config.from_dict(meta["config"])
+  assert cfg.env == env_name and meta["seeds"] == list(range(num_seeds))
+
+  header, rows = read_rows(run_dir)
+  assert header == list(METRIC_COLUMNS)
+  for column in ("seed", "env_steps", "eval_return", "eval_return_stderr", "wall_s"):
+    assert column in header
+  assert len(rows) == num_seeds * (cfg.num_chunks + 1)
+  for seed in range(num_seeds):
+    steps = [int(r["env_steps"]) for r in rows if int(r["seed"]) == seed]
+    assert len(steps) == cfg.num_chunks + 1 and steps == sorted(steps)
+    assert steps[-1] == cfg.total_steps
+  assert all(np.isfinite(float(r["eval_return"])) for r in rows)
+
+  events = glob.glob(os.path.join(run_dir, "tb", "events.out.tfevents.*"))
+  assert events and all(os.path.getsize(e) > 0 for e in events)
+
+  llp_cfg, frozen = checkpoint.load_llp(run_dir)
+  assert llp_cfg == cfg
+  leaves = jax.tree.leaves(frozen["actor"])
+  assert leaves and all(x.shape[0] == num_seeds for x in leaves)
+  assert all(x.shape[0] == num_seeds for x in jax.tree.leaves(frozen["obs_stats"]))
+  if num_seeds > 1:   # seeds are separate runs, not copies
+    assert any(not np.allclose(x[0], x[1]) for x in leaves)
+
+
+# Happy paths (they compile and train) ------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def workspace(tmp_path_factory):
+  """A folder with ``runs/p``: a 2-seed smoke pretrain of the point mass (the LLP of the tests)."""
+  root = tmp_path_factory.mktemp("workspace")
+  proc = run_cli(["pretrain", *POINT, "--seeds", 2, "--out", "runs/p"], cwd=root)
+  assert_ok(proc)
+  return root
+
+
+def test_pretrain_writes_the_run_directory(workspace):
+  assert sorted(os.listdir(workspace / "runs")) == ["p"]
+  assert {"config.json", "metrics.csv", "tb", "llp"} <= set(os.listdir(workspace / "runs" / "p"))
+  assert_pretrain_run(str(workspace / "runs" / "p"), num_seeds=2, env_name="point")
+
+
+@pytest.fixture(scope="module")
+def transfer_run(workspace):
+  """``transfer --dir -x`` with no --llp: it must take the newest pretrain run (runs/p, newer than
+  an older copy of it)."""
+  runs = workspace / "runs"
+  shutil.copytree(runs / "p", runs / "older")
+  past = time.time() - 3600
+  os.utime(runs / "older" / "config.json", (past, past))
+  before = set(os.listdir(runs))
+  proc = run_cli(["transfer", "--dir", "-x", "--method", "hlp,finetune,zeroshot", "--preset",
+                  "smoke", "--seeds", 1], cwd=workspace)
+  assert_ok(proc)
+  new = sorted(set(os.listdir(runs)) - before)
+  assert len(new) == 1 and new[0].startswith("transfer-"), new
+  return runs / new[0]
+
+
+def test_transfer_takes_the_newest_llp_and_writes_metrics_and_params(workspace, transfer_run):
+  with open(transfer_run / "config.json") as f:
+    meta = json.load(f)
+  assert meta["kind"] == "transfer"
+  assert meta["llp"] == os.path.abspath(workspace / "runs" / "p")
+  assert meta["methods"] == ["hlp", "finetune", "zeroshot"] and meta["directions"] == ["-x"]
+  assert meta["config"]["env"] == "point"   # inherited from the LLP
+  header, rows = read_rows(transfer_run)
+  assert "method" in header and "direction" in header
+  assert {r["method"] for r in rows} == {"hlp", "finetune", "zeroshot"}
+  assert {r["direction"] for r in rows} == {"-x"}
+  for method in ("hlp", "finetune"):
+    assert os.path.isdir(transfer_run / method)
+    params = checkpoint.load_tree(str(transfer_run / method))
+    assert all(x.shape[0] == 1 for x in jax.tree.leaves(params))
+  assert not os.path.exists(transfer_run / "zeroshot")   # evaluated only, nothing trained
+
+
+def test_figures_writes_pngs_and_results_table(workspace, transfer_run):
+  proc = run_cli(["figures"], cwd=workspace)
+  assert_ok(proc)
+  out = workspace / "runs" / "figures"
+  for name in ("figure2_pretrain.png", "figure3_transfer.png"):
+    with open(out / name, "rb") as f:
+      assert f.read(8) == PNG_MAGIC, name
+  text = (out / "results.md").read_text()
+  assert "hlp" in text and "-x" in text
+
+
+def test_make_pretrain_on_ant(tmp_path):
+  """The slow one: ``make pretrain`` on the default env (MJX Ant compiled on the CPU)."""
+  out = tmp_path / "ant"
+  t0 = time.perf_counter()
+  proc = subprocess.run(["make", "pretrain", "PRESET=smoke", f"OUT={out}",
+                         f"PY_RUN={sys.executable}"], cwd=REPO, env=cli_env(),
+                        capture_output=True, text=True, timeout=900)
+  wall = time.perf_counter() - t0
+  print(f"make pretrain PRESET=smoke (ant): {wall:.1f}s")
+  assert_ok(proc)
+  assert_pretrain_run(str(out), num_seeds=1, env_name="ant")
+
+
+# Bad input: exit 2, one line, nothing written ---------------------------------------------------
+
+def _bad_cases():
+  """(id, argv) where {llp}, {notrun}, {corrupt}, {antcfg}, {existing} are prepared folders."""
+  llp = ("--llp", "{llp}")
+  cases = [
+      ("steps-0", ["pretrain", *POINT, "--steps", "0"]),
+      ("steps-neg", ["pretrain", *POINT, "--steps", "-5"]),
+      ("num-envs-0", ["pretrain", *POINT, "--num-envs", "0"]),
+      ("batch-gt-buffer", ["pretrain", *POINT, "--batch-size", "4096", "--buffer-size", "2048"]),
+      ("gamma-1", ["pretrain", *POINT, "--gamma", "1.0"]),
+      ("gamma-0", ["pretrain", *POINT, "--gamma", "0"]),
+      ("tau-0", ["pretrain", *POINT, "--tau", "0"]),
+      ("tau-1.5", ["pretrain", *POINT, "--tau", "1.5"]),
+      ("preset-nope", ["pretrain", "--preset", "nope", "--env", "point"]),
+      ("env-nope", ["pretrain", "--preset", "smoke", "--env", "nope"]),
+      ("direction-+z", ["pretrain", *POINT, "--direction", "+z"]),
+      ("direction-north", ["pretrain", *POINT, "--direction", "north"]),
+      ("direction-empty", ["pretrain", *POINT, "--direction", ""]),
+      ("direction-nan", ["pretrain", *POINT, "--direction", "nan"]),
+      ("seed-overflow", ["pretrain", *POINT, "--seed", "1e19"]),
+      ("seeds-0", ["pretrain", *POINT, "--seeds", "0"]),
+      ("unknown-option", ["pretrain", *POINT, "--no-such-option", "1"]),
+      ("bad-int", ["pretrain", *POINT, "--num-envs", "many"]),
+      ("no-command", []),
+      ("pretrain-out-exists", ["pretrain", *POINT, "--out", "{existing}"]),
+      ("pretrain-bad-with-force", ["pretrain", *POINT, "--gamma", "1.0", "--out", "{existing}",
+                                   "--force"]),
+      ("transfer-dir-+z", ["transfer", "--dir", "+z", *llp]),
+      ("transfer-dir-nan", ["transfer", "--dir", "nan", *llp]),
+      ("transfer-dir-empty", ["transfer", "--dir", "", *llp]),
+      ("transfer-no-dir", ["transfer", *llp]),
+      ("transfer-method-nope", ["transfer", "--dir", "-x", "--method", "nope", *llp]),
+      ("transfer-modulation-nope", ["transfer", "--dir", "+x", "--modulation", "nope",
+                                    "--preset", "smoke", *llp]),
+      ("transfer-llp-missing", ["transfer", "--dir", "+x", "--preset", "smoke", "--llp",
+                                "{notrun}/missing"]),
+      ("transfer-llp-not-a-run", ["transfer", "--dir", "+x", "--preset", "smoke", "--llp",
+                                  "{notrun}"]),
+      ("transfer-llp-corrupt", ["transfer", "--dir", "+x", "--preset", "smoke", "--llp",
+                                "{corrupt}"]),
+      ("transfer-no-runs", ["transfer", "--dir", "+x", "--preset", "smoke"]),
+      ("transfer-out-exists", ["transfer", "--dir", "+x", "--preset", "smoke", *llp, "--out",
+                               "{existing}"]),
+      ("transfer-env-clash", ["transfer", "--dir", "+x", "--preset", "smoke", "--env", "ant",
+                              *llp]),
+      ("transfer-obs-size", ["transfer", "--dir", "+x", "--preset", "smoke", "--llp",
+                             "{antcfg}"]),
+      ("transfer-seed-overflow", ["transfer", "--dir", "+x", "--preset", "smoke", "--seed",
+                                  "1e19", *llp]),
+      ("transfer-unknown-option", ["transfer", "--dir", "+x", "--bogus"]),
+      ("cpu-preset", ["pretrain", "--steps", "1"]),   # no --preset: the CPU preset, then invalid
+  ]
+  return cases
+
+
+BAD_CASES = _bad_cases()
+EXPECTED_IN_MESSAGE = {
+    "transfer-no-runs": "run `make pretrain` first",
+    "pretrain-out-exists": "already exists",
+    "transfer-out-exists": "already exists",
+    "transfer-llp-corrupt": "cannot be read",
+    "transfer-obs-size": "dim observations",
+    "transfer-env-clash": "must match the LLP",
+    "transfer-seed-overflow": "64-bit",
+    "seed-overflow": "64-bit",
+    "unknown-option": "unrecognized arguments",
+    "batch-gt-buffer": "larger than the buffer",
+}
+
+
+@pytest.fixture(scope="module")
+def bad_results(workspace, tmp_path_factory):
+  """Runs every bad case in its own empty cwd, two at a time (start-up is most of the cost);
+  returns ``{id: (proc, cwd, snapshots before, snapshots after)}``."""
+  root = tmp_path_factory.mktemp("bad")
+  llp = workspace / "runs" / "p"
+  notrun = root / "notrun"
+  notrun.mkdir()
+  (notrun / "notes.txt").write_text("not a run\n")
+  corrupt = root / "corrupt"
+  shutil.copytree(llp, corrupt)
+  shutil.rmtree(corrupt / "llp")
+  (corrupt / "llp").mkdir()
+  for name in ("_METADATA", "manifest.ocdbt", "_CHECKPOINT_METADATA", "garbage.bin"):
+    (corrupt / "llp" / name).write_bytes(os.urandom(64))
+  antcfg = root / "antcfg"   # the point LLP under a config that says ant: obs sizes clash
+  shutil.copytree(llp, antcfg)
+  meta = json.loads((antcfg / "config.json").read_text())
+  meta["config"]["env"] = "ant"
+  (antcfg / "config.json").write_text(json.dumps(meta))
+  existing = root / "existing"
+  existing.mkdir()
+  (existing / "keep.txt").write_text("keep me\n")
+  paths = dict(llp=llp, notrun=notrun, corrupt=corrupt, antcfg=antcfg, existing=existing)
+  watched = [workspace / "runs", notrun, corrupt, antcfg, existing]
+
+  def one(case):
+    case_id, argv = case
+    cwd = root / "cwd" / case_id
+    cwd.mkdir(parents=True)
+    return case_id, run_cli([a.format(**paths) for a in argv], cwd=cwd, timeout=300), cwd
+
+  before = [snapshot(p) for p in watched]
+  with concurrent.futures.ThreadPoolExecutor(max_workers=2) as pool:
+    results = {case_id: (proc, cwd) for case_id, proc, cwd in pool.map(one, BAD_CASES)}
+  after = [snapshot(p) for p in watched]
+  assert after == before, "a bad invocation changed a prepared folder or an existing run"
+  return results
+
+
+@pytest.mark.parametrize("case_id", [c[0] for c in BAD_CASES])
+def test_bad_input_is_one_line_exit_2_and_writes_nothing(bad_results, case_id):
+  proc, cwd = bad_results[case_id]
+  report = f"{case_id}: exit {proc.returncode}\nstdout:\n{proc.stdout}\nstderr:\n{proc.stderr}"
+  assert proc.returncode == 2, report
+  assert "Traceback" not in proc.stdout + proc.stderr, report
+  lines = proc.stderr.splitlines()
+  assert len(lines) == 1 and lines[0].startswith("hyperjax: error:"), report
+  assert os.listdir(cwd) == [], f"{case_id} wrote {os.listdir(cwd)} (no runs/ on bad input)"
+  if case_id in EXPECTED_IN_MESSAGE:
+    assert EXPECTED_IN_MESSAGE[case_id] in lines[0], report
+
+
+def test_no_accelerator_message_names_the_cpu_preset(bad_results):
+  proc, _ = bad_results["cpu-preset"]
+  assert "CPU preset" in proc.stdout + proc.stderr
+  assert proc.returncode == 2 and "steps=1 is too few" in proc.stderr
+
+
+def test_dash_direction_values_are_not_taken_for_options():
+  assert cli._attach_dash_directions(["transfer", "--dir", "-x", "--method", "hlp"]) == [
+      "transfer", "--dir=-x", "--method", "hlp"]
+  assert cli._attach_dash_directions(["pretrain", "--direction", "-y,+x"]) == [
+      "pretrain", "--direction=-y,+x"]
+  assert cli._attach_dash_directions(["transfer", "--dir", "--method"]) == [
+      "transfer", "--dir", "--method"]   # still "expected one argument"
+  args = cli.build_parser().parse_args(cli._attach_dash_directions(["transfer", "--dir", "-x"]))
+  assert args.dirs == "-x"
+
+
+# Fuzz: invalid combinations, in-process (validation only, nothing compiles) -----------------------
+
+# Each case takes exactly one of these: values the config refuses whatever the other options are.
+ALWAYS_INVALID = [
+    ("--steps", "0"), ("--steps", "-5"), ("--num-envs", "0"), ("--num-envs", "-3"),
+    ("--gamma", "1.0"), ("--gamma", "0"), ("--gamma", "nan"), ("--gamma", "-0.5"),
+    ("--tau", "0"), ("--tau", "1.5"), ("--tau", "nan"), ("--preset", "nope"), ("--env", "nope"),
+    ("--direction", "+z"), ("--direction", "north"), ("--direction", ""), ("--direction", "nan"),
+    ("--direction", "inf"), ("--modulation", "nope"), ("--actor-lr", "0"), ("--critic-lr", "inf"),
+    ("--n-step", "0"), ("--lora-rank", "-1"), ("--warmup-steps", "-1"), ("--episode-length", "0"),
+    ("--actor-hidden", "()"), ("--critic-hidden", "0,64"), ("--modulate-layers", "7"),
+    ("--seeds", "0"), ("--num-envs", "many"), ("--obs-norm", "maybe"), ("--no-such-flag", "1"),
+    ("--expl-noise", "-1"), ("--reward-scale", "nan"), ("--max-grad-norm", "-1"),
+]
+JUNK = ["", " ", "abc", "1e400", "-inf", "1,2", "()", "none", "true", "off", "x", "+x", "-x", "+z",
+        "ü", "--", "1_000", "0x10", "64x64"]
+NUMBERS = ["0", "1", "2", "-1", "7", "64", "0.5", "3.5", "1e9", "nan", "inf"]   # reach validation
+
+
+def _fuzz_cases(n=40, seed=0):
+  rng = random.Random(seed)
+  options = [a for a in cli.build_parser()._subparsers._group_actions[0].choices["pretrain"]
+             ._option_string_actions if a.startswith("--") and a != "--help"]
+  cases = []
+  for _ in range(n):
+    bad_option, bad_value = rng.choice(ALWAYS_INVALID)
+    pairs = [[bad_option, bad_value]]
+    for option in rng.sample([o for o in options if o != bad_option], rng.randint(0, 3)):
+      pairs.append([option] if option in ("--force", "--quiet") else
+                   [option, rng.choice(NUMBERS if rng.random() < 0.6 else JUNK)])
+    rng.shuffle(pairs)
+    cases.append(["pretrain", *POINT, *[a for pair in pairs for a in pair]])
+  return cases
+
+
+def test_fuzzed_invalid_arguments_never_crash(tmp_path, monkeypatch, capsys):
+  monkeypatch.chdir(tmp_path)
+  for argv in _fuzz_cases():
+    try:
+      code = cli.main(argv)
+    except SystemExit as e:   # argparse errors leave through _Parser.error
+      code = e.code
+    except Exception as e:  # pylint: disable=broad-except
+      pytest.fail(f"{argv} raised {type(e).__name__}: {e}")
+    err = capsys.readouterr().err
+    assert code == 2, f"{argv}: exit {code}\n{err}"
+    lines = err.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("hyperjax: error:"), f"{argv}: {err!r}"
+    assert os.listdir(tmp_path) == [], f"{argv} wrote {os.listdir(tmp_path)}"

@@ -1,0 +1,128 @@
+"""Resume after `kill -9`: the same final params and metrics.csv rows as an uninterrupted run
+(bitwise on the CPU), safe checkpoint writes, torn metrics rows, and the non-finite guard."""
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from hyperjax import checkpoint, runio
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+ARGS = ["pretrain", "--preset", "smoke", "--env", "point", "--steps", "32000", "--ckpt-every", "1",
+        "--quiet"]
+
+
+def _env():
+  env = dict(os.environ, PYTHONPATH=REPO, JAX_PLATFORMS="cpu")
+  return env
+
+
+def _cli(args, cwd, **kw):
+  return subprocess.run([sys.executable, "-m", "hyperjax", *args], cwd=cwd, env=_env(),
+                        capture_output=True, text=True, timeout=600, **kw)
+
+
+def _rows_without_wall(run_dir):
+  with open(os.path.join(run_dir, "metrics.csv")) as f:
+    rows = list(csv.DictReader(f))
+  return [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+  cwd = tmp_path_factory.mktemp("ref")
+  out = _cli(ARGS + ["--out", "ref"], cwd)
+  assert out.returncode == 0, out.stderr
+  return cwd / "ref"
+
+
+def _kill_when(cwd, name, ready):
+  proc = subprocess.Popen([sys.executable, "-m", "hyperjax", *ARGS, "--out", name], cwd=cwd,
+                          env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+  deadline = time.time() + 300
+  while time.time() < deadline and proc.poll() is None and not ready(cwd / name):
+    time.sleep(0.05)
+  assert proc.poll() is None, "the run finished before it could be killed"
+  proc.send_signal(signal.SIGKILL)
+  proc.wait()
+
+
+def _ckpts(run):
+  d = run / "ckpt"
+  return sorted(os.listdir(d)) if d.is_dir() else []
+
+
+@pytest.mark.parametrize("moment", ["after_2_checkpoints", "mid_checkpoint_write", "before_any"])
+def test_kill_and_resume_matches_uninterrupted_run(reference, tmp_path, moment):
+  if moment == "after_2_checkpoints":
+    ready = lambda run: "chunk-000002" in _ckpts(run)
+  elif moment == "mid_checkpoint_write":
+    ready = lambda run: any(c.endswith(".tmp") for c in _ckpts(run)) and len(_ckpts(run)) >= 2
+  else:
+    ready = lambda run: (run / "config.json").exists()
+  _kill_when(tmp_path, "run", ready)
+  run = tmp_path / "run"
+  assert not (run / "llp").exists()
+  if (run / "metrics.csv").exists():
+    runio.read_metrics(str(run / "metrics.csv"))   # loadable after the kill, torn row or not
+  out = _cli(["pretrain", "--resume", str(run), "--quiet"], tmp_path)
+  assert out.returncode == 0, out.stderr
+  assert _rows_without_wall(run) == _rows_without_wall(reference)
+  _, ref = checkpoint.load_llp(str(reference))
+  _, got = checkpoint.load_llp(str(run))
+  import jax
+  for a, b in zip(jax.tree.leaves(ref), jax.tree.leaves(got)):
+    np.testing.assert_array_equal(a, b)
+
+
+def test_resume_refuses_bad_directories(tmp_path, reference, capsys):
+  from hyperjax.cli import main
+  for target, expected in ((tmp_path / "missing", "not a run directory"),
+                           (reference, "already complete")):
+    assert main(["pretrain", "--resume", str(target)]) == 2
+    err = capsys.readouterr().err
+    assert expected in err and len(err.strip().splitlines()) == 1
+
+
+def test_newest_complete_checkpoint_wins_over_a_torn_one(tmp_path):
+  import jax.numpy as jnp
+  state = {"a": jnp.arange(3.0), "b": [jnp.ones((2, 2))]}
+  checkpoint.save_state(str(tmp_path), 1, state, dict(chunks_done=1, wall_s=1.0, metrics_bytes=5))
+  os.makedirs(tmp_path / "chunk-000002.tmp")          # a write killed half-way
+  (tmp_path / "chunk-000002.tmp" / "garbage").write_text("x")
+  latest = checkpoint.latest_state(str(tmp_path))
+  assert latest.endswith("chunk-000001")
+  restored, progress = checkpoint.load_state(latest, state)
+  np.testing.assert_array_equal(restored["b"][0], state["b"][0])
+  assert progress["chunks_done"] == 1
+
+
+def test_torn_last_row_is_dropped(tmp_path):
+  w = runio.MetricsWriter(str(tmp_path), tensorboard=False)
+  w.write([dict(method="pretrain", direction="any", seed=0, env_steps=10, eval_return=1.5)])
+  with open(w.path, "a") as f:
+    f.write("pretrain,any,0,20,2.")   # killed mid-row
+  rows = runio.read_metrics(w.path)
+  assert len(rows) == 1 and rows[0]["eval_return"] == 1.5
+
+
+def test_divergence_stops_with_one_line_and_keeps_last_good_checkpoint(tmp_path):
+  out = _cli(["pretrain", "--preset", "smoke", "--env", "point", "--steps", "32000",
+              "--ckpt-every", "1", "--critic-lr", "1e30", "--actor-lr", "1e30", "--quiet",
+              "--out", "div"], tmp_path)
+  assert out.returncode == 3, out.stderr
+  lines = [l for l in out.stderr.splitlines() if l.startswith("hyperjax:")]
+  assert len(lines) == 1 and "non-finite" in lines[0] and "env step" in lines[0], out.stderr
+  assert "Traceback" not in out.stderr
+  run = tmp_path / "div"
+  assert not (run / "llp").exists()
+  latest = checkpoint.latest_state(str(run / "ckpt"))
+  if latest is not None:   # every saved checkpoint is finite
+    flat = checkpoint.load_tree(os.path.join(latest, "state"))
+    assert all(np.all(np.isfinite(v)) for v in flat.values() if v.dtype.kind == "f")
