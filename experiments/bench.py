@@ -109,11 +109,173 @@ def _brax_throughput(env, num_envs, steps):
               ms_per_step=1e3 * best / steps, compile_s=compile_s)
 
 
+class _Reached(Exception):
+  pass
+
+
+class _ThresholdWatch:
+  """A metrics 'writer' that remembers when the mean eval return first reached the threshold."""
+
+  def __init__(self, threshold, t0, stop=True):
+    self.threshold, self.t0, self.stop = threshold, t0, stop
+    self.reached = None
+    self.curve = []
+
+  def write(self, rows):
+    steps = rows[0]["env_steps"]
+    ret = float(np.mean([r["eval_return"] for r in rows]))
+    self.curve.append((steps, ret, time.perf_counter() - self.t0))
+    if self.reached is None and ret >= self.threshold:
+      self.reached = dict(env_steps=steps, wall_s=time.perf_counter() - self.t0, eval_return=ret)
+      if self.stop:
+        raise _Reached()
+
+
+def bench_ours(preset, threshold, time_cap, seeds, log, env_name="ant", steps=None):
+  """Wall-clock (compile included) and env steps until the mean eval return >= threshold."""
+  from hyperjax.commands import build_env
+  from hyperjax.config import make_config
+  from hyperjax.ddpg import make_actor_policy
+  from hyperjax.runner import run_training, stack_hparams
+  cfg = make_config(preset, env=env_name, steps=steps)
+  env = build_env(cfg)
+  policy = make_actor_policy(env.observation_size, env.action_size, cfg.actor_hidden,
+                             cfg.layer_norm)
+  keys = jnp.stack([jax.random.PRNGKey(s) for s in range(seeds)])
+  labels = [dict(method="pretrain", direction="any", seed=s) for s in range(seeds)]
+  t0 = time.perf_counter()
+  watch = _ThresholdWatch(threshold, t0)
+  result = None
+  try:
+    result = run_training(cfg, env, policy, keys, stack_hparams([cfg.hparams()] * seeds), {},
+                          labels, writer=watch, quiet=True, time_limit_s=time_cap)
+  except _Reached:
+    pass
+  out = dict(trainer="hyperjax DDPG (twin critics)", preset=preset, seeds=seeds,
+             threshold=threshold, reached=watch.reached, curve=watch.curve,
+             wall_s=time.perf_counter() - t0,
+             compile_s=result.compile_s if result is not None else None)
+  log(f"hyperjax {preset}: reached {watch.reached} (cap {time_cap}s)")
+  return out
+
+
+BRAX_PPO_ANT = dict(num_timesteps=50_000_000, num_evals=10, reward_scaling=10, episode_length=1000,
+                    normalize_observations=True, action_repeat=1, unroll_length=5,
+                    num_minibatches=32, num_updates_per_batch=4, discounting=0.97,
+                    learning_rate=3e-4, entropy_cost=1e-2, num_envs=4096, batch_size=2048, seed=1)
+# Brax's training notebook publishes no SAC setting for Ant; these are its SAC example settings
+# (as used for its other locomotion tasks), with Ant's 1000-step episodes.
+BRAX_SAC_ANT = dict(num_timesteps=10_000_000, num_evals=20, reward_scaling=10, episode_length=1000,
+                    normalize_observations=True, action_repeat=1, discounting=0.97,
+                    learning_rate=6e-4, num_envs=128, batch_size=512, grad_updates_per_step=64,
+                    max_devices_per_host=1, max_replay_size=1_048_576, min_replay_size=8192, seed=1)
+
+
+def bench_brax(agent, threshold, time_cap, log, tiny=False):
+  """Brax's own PPO or SAC on our source-task env: time and steps to the threshold."""
+  from hyperjax.envs.ant import AntTask
+  if agent == "ppo":
+    from brax.training.agents.ppo import train as brax_train
+    params = dict(BRAX_PPO_ANT)
+  else:
+    from brax.training.agents.sac import train as brax_train
+    params = dict(BRAX_SAC_ANT)
+  if tiny:
+    params.update(num_timesteps=2048, num_evals=2, episode_length=20, num_envs=8, batch_size=8)
+    if agent == "ppo":
+      params.update(num_minibatches=2, unroll_length=2)
+    else:
+      params.update(min_replay_size=64, max_replay_size=4096, grad_updates_per_step=1)
+  env = AntTask()
+  t0 = time.perf_counter()
+  watch = _ThresholdWatch(threshold, t0)
+
+  def progress(num_steps, metrics):
+    ret = float(metrics.get("eval/episode_reward", np.nan))
+    watch.curve.append((int(num_steps), ret, time.perf_counter() - t0))
+    if watch.reached is None and ret >= threshold:
+      watch.reached = dict(env_steps=int(num_steps), wall_s=time.perf_counter() - t0,
+                           eval_return=ret)
+      raise _Reached()
+    if time.perf_counter() - t0 > time_cap:
+      raise _Reached()
+
+  try:
+    brax_train(environment=env, progress_fn=progress, **params)
+  except _Reached:
+    pass
+  log(f"brax {agent}: reached {watch.reached} (cap {time_cap}s)")
+  return dict(trainer=f"brax {agent}", params=params, threshold=threshold, reached=watch.reached,
+              curve=watch.curve, wall_s=time.perf_counter() - t0)
+
+
+def bench_seed_scaling(preset, counts, log, env_name="ant", chunks=2):
+  """Wall-clock of ``chunks`` training chunks (compile excluded) for S seeds under vmap."""
+  from hyperjax.commands import build_env
+  from hyperjax.config import make_config
+  from hyperjax.ddpg import make_actor_policy
+  from hyperjax.runner import run_training, stack_hparams
+  base = make_config(preset, env=env_name)
+  steps = (base.warmup_iters + chunks * base.iters_per_chunk) * base.num_envs
+  cfg = make_config(preset, env=env_name, steps=steps)
+  env = build_env(cfg)
+  policy = make_actor_policy(env.observation_size, env.action_size, cfg.actor_hidden,
+                             cfg.layer_norm)
+  rows = []
+  for seeds in counts:
+    keys = jnp.stack([jax.random.PRNGKey(s) for s in range(seeds)])
+    labels = [dict(method="pretrain", direction="any", seed=s) for s in range(seeds)]
+    watch = _ThresholdWatch(float("inf"), time.perf_counter(), stop=False)
+    result = run_training(cfg, env, policy, keys, stack_hparams([cfg.hparams()] * seeds), {},
+                          labels, writer=watch, quiet=True)
+    chunk_times = np.diff([t for _, _, t in watch.curve[:chunks]]) if chunks > 1 else []
+    per_chunk = float(np.mean(chunk_times)) if len(chunk_times) else float("nan")
+    rows.append(dict(seeds=seeds, chunk_s=per_chunk, compile_s=result.compile_s,
+                     wall_s=result.wall_s, peak_memory_gb=peak_memory_gb()))
+    log(f"seed scaling: {seeds} seeds: {per_chunk:.2f}s per chunk, compile {result.compile_s:.1f}s")
+  for r in rows:
+    r["ratio_to_1"] = r["chunk_s"] / rows[0]["chunk_s"]
+  return rows
+
+
+def write_markdown(results, path):
+  info = results["info"]
+  lines = [f"Card: {info['device']}; jax {info['jax']}; {info['date']}; command: `{info['command']}`", ""]
+  if "env" in results:
+    lines += ["| env | envs | env steps/s | ms per step |", "|---|---:|---:|---:|"]
+    lines += [f"| {r['env']} | {r['num_envs']} | {r['env_steps_per_s'] / 1e6:.3f}M | "
+              f"{r['ms_per_step']:.2f} |" for r in results["env"]]
+    lines.append("")
+  tt = [results[k] for k in ("ours", "brax_ppo", "brax_sac") if k in results]
+  if tt:
+    lines += ["| trainer | time to threshold (s, compile incl.) | env steps | best eval return |",
+              "|---|---:|---:|---:|"]
+    for r in tt:
+      best = max((c[1] for c in r["curve"] if c[1] == c[1]), default=float("nan"))
+      reached = r["reached"]
+      lines.append(f"| {r['trainer']} | {reached['wall_s']:.1f} | {reached['env_steps']:,} | "
+                   f"{best:.0f} |" if reached else
+                   f"| {r['trainer']} | not reached in {r['wall_s']:.0f} s | - | {best:.0f} |")
+    lines.append("")
+  if "seeds" in results:
+    lines += ["| seeds | s per chunk | ratio to 1 seed | compile (s) | peak GPU memory (GB) |",
+              "|---:|---:|---:|---:|---:|"]
+    lines += [f"| {r['seeds']} | {r['chunk_s']:.2f} | {r['ratio_to_1']:.2f} | {r['compile_s']:.1f} | "
+              f"{r['peak_memory_gb'] if r['peak_memory_gb'] is None else round(r['peak_memory_gb'], 1)} |"
+              for r in results["seeds"]]
+  with open(path, "w") as f:
+    f.write("\n".join(lines) + "\n")
+  return "\n".join(lines)
+
+
 def main(argv=None):
   p = argparse.ArgumentParser(description="hyperjax benchmarks")
   p.add_argument("--out", default=os.path.join("runs", "bench"))
   p.add_argument("--tiny", action="store_true", help="CPU smoke version (tests)")
-  p.add_argument("--parts", default="env", help="comma list of: env,train,brax,seeds")
+  p.add_argument("--parts", default="env,train,brax,seeds", help="comma list of: env,train,brax,seeds")
+  p.add_argument("--threshold", type=float, default=6000.0)
+  p.add_argument("--time-cap", type=float, default=600.0, help="seconds per time-to-threshold run")
+  p.add_argument("--preset", default="fast")
   p.add_argument("--env-sizes", default="256,1024,4096,16384,32768")
   p.add_argument("--env-steps", type=int, default=100)
   args = p.parse_args(argv)
@@ -128,10 +290,21 @@ def main(argv=None):
   if "env" in parts:
     sizes = [8, 16] if args.tiny else [int(s) for s in args.env_sizes.split(",")]
     results["env"] = bench_envs(sizes, 5 if args.tiny else args.env_steps, log)
+  env_name, preset = ("point", "smoke") if args.tiny else ("ant", args.preset)
+  threshold = 100.0 if args.tiny else args.threshold
+  if "train" in parts:
+    results["ours"] = bench_ours(preset, threshold, args.time_cap, 1, log, env_name)
+  if "brax" in parts:
+    results["brax_ppo"] = bench_brax("ppo", threshold, args.time_cap, log, tiny=args.tiny)
+    results["brax_sac"] = bench_brax("sac", threshold, args.time_cap, log, tiny=args.tiny)
+  if "seeds" in parts:
+    results["seeds"] = bench_seed_scaling(preset, [1, 2] if args.tiny else [1, 4, 16], log, env_name)
   results["peak_memory_gb"] = peak_memory_gb()
   with open(os.path.join(args.out, "bench.json"), "w") as f:
-    json.dump(results, f, indent=2)
-  log(f"wrote {args.out}/bench.json")
+    json.dump(results, f, indent=2, default=float)
+  table = write_markdown(results, os.path.join(args.out, "bench.md"))
+  log(f"wrote {args.out}/bench.json and {args.out}/bench.md")
+  log(table)
   return 0
 
 

@@ -195,6 +195,9 @@ def main(argv=None) -> int:
   parser = build_parser()
   args = parser.parse_args(_attach_dash_directions(sys.argv[1:] if argv is None else list(argv)))
   try:
+    if args.command in ("pretrain", "transfer"):
+      from hyperjax.sharding import maybe_initialize_distributed
+      maybe_initialize_distributed()
     if args.command == "pretrain":
       from hyperjax.commands import pretrain
       pretrain(args)

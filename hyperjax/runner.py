@@ -63,18 +63,27 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
   Raises:
     NonFiniteError: a loss or parameter became non-finite (message names step and quantity).
   """
-  from hyperjax import checkpoint
+  from hyperjax import checkpoint, sharding
   trainer = make_train(cfg, env, policy)
   t0 = time.perf_counter()
-  init = jax.jit(jax.vmap(trainer.init))
-  warmup = jax.jit(jax.vmap(trainer.warmup), donate_argnums=0)
+  # Several devices: the batch axis (seeds x directions) is split across them with a Mesh and
+  # NamedSharding; the same code runs on one device unchanged.
+  mesh = sharding.make_mesh()
+  if mesh.devices.size > 1:
+    sharding.check_batch_size(len(labels), mesh)
+    keys, hparams, frozen = sharding.shard_batch((keys, hparams, frozen), mesh, in_axes=0)
+    batched_jit = lambda fn, donate=(): sharding.sharded_jit(fn, mesh, 0, donate)
+  else:
+    batched_jit = lambda fn, donate=(): jax.jit(jax.vmap(fn), donate_argnums=donate)
+  init = batched_jit(trainer.init)
+  warmup = batched_jit(trainer.warmup, 0)
   # The chunk runs inside a length-1 lax.scan, as in ``trainer.train``, so that XLA compiles the
   # same loop body in both paths.
   def one_chunk(state, hp, frozen):
     state, metrics = jax.lax.scan(lambda s, _: trainer.chunk(s, hp, frozen), state, None, length=1)
     return state, jax.tree.map(lambda x: x[0], metrics)
-  chunk = jax.jit(jax.vmap(one_chunk), donate_argnums=0)
-  evaluate = jax.jit(jax.vmap(trainer.evaluate))
+  chunk = batched_jit(one_chunk, 0)
+  evaluate = batched_jit(trainer.evaluate)
 
   start_chunk, wall_offset = 0, 0.0
   restored = checkpoint.latest_state(ckpt_dir) if (resume and ckpt_dir) else None

@@ -139,10 +139,10 @@ def test_seeds_sharded_over_devices_match_one_device():
     assert shards == [[1] + shape[1:]] * N_DEVICES
   assert r["collectives"] == 0
 
-  # Plain jit(vmap) on sharded inputs keeps the batch sharding of what it computes from them,
-  # but not of constants: hence sharded_jit's explicit out_shardings.
+  # Plain jit(vmap) on sharded inputs keeps the batch sharding of what it computes from them.
+  # Constants (the zeroed buffer) come out replicated with jax 0.10, hence sharded_jit's explicit
+  # out_shardings; not asserted, as a later partitioner may well split them too.
   assert r["plain_init_kernels_sharded"] and all(r["plain_init_kernels_sharded"])
-  assert all(r["plain_init_buffer_replicated"])
 
   # Shared (in_axes None) leaves are replicated whole; an uneven batch is one clear line.
   assert r["shared_replicated"] and r["shared_shards"] == [[3, 5]] * N_DEVICES
