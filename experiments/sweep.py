@@ -98,10 +98,12 @@ def main(argv=None):
       curve = [r["eval_return"] for r in res.rows[b::len(batch)]]
       results.append(dict(point=points[i], seed=s, final=float(final[b]),
                           best=float(max(curve)), wall_s=res.wall_s))
-  with open(os.path.join(out, "curves.csv"), "w") as f:
-    f.write("point,seed,env_steps,eval_return,wall_s\n")
+  import csv
+  with open(os.path.join(out, "curves.csv"), "w", newline="") as f:
+    w = csv.writer(f)
+    w.writerow(["point", "seed", "env_steps", "eval_return", "wall_s"])
     for r in all_rows:
-      f.write(f"\"{r['method']}\",{r['seed']},{r['env_steps']},{r['eval_return']:.2f},{r['wall_s']}\n")
+      w.writerow([r["method"], r["seed"], r["env_steps"], f"{r['eval_return']:.2f}", r["wall_s"]])
   with open(os.path.join(out, "sweep.csv"), "w") as f:
     names = static_names + traced_names
     f.write(",".join(names + ["seed", "final_eval_return", "best_eval_return", "wall_s"]) + "\n")

@@ -116,3 +116,30 @@ def test_vmap_over_traced_hyperparameters_is_one_program():
   # Same seed, different learning rates: different critics.
   c0, c1 = [jax.tree.map(lambda x: x[i], state.learner.critic) for i in (0, 1)]
   assert any(not np.allclose(x, y) for x, y in zip(jax.tree.leaves(c0), jax.tree.leaves(c1)))
+
+
+def test_same_seed_and_config_are_bitwise_identical():
+  cfg, env, policy = _setup(steps=6_400)
+  trainer = make_train(cfg, env, policy)
+  a = jax.jit(trainer.train)(jax.random.PRNGKey(11), cfg.hparams(), {})
+  b = jax.jit(trainer.train)(jax.random.PRNGKey(11), cfg.hparams(), {})
+  for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)):
+    np.testing.assert_array_equal(x, y)
+
+
+def test_sweep_script_ranks_grid_points(tmp_path):
+  import importlib.util, os
+  path = os.path.join(os.path.dirname(__file__), "..", "experiments", "sweep.py")
+  spec = importlib.util.spec_from_file_location("sweep", path)
+  sweep = importlib.util.module_from_spec(spec)
+  spec.loader.exec_module(sweep)
+  out = tmp_path / "sw"
+  assert sweep.main(["--preset", "smoke", "--env", "point", "--steps", "6400", "--seeds", "2",
+                     "--grid", "actor_lr=1e-4,1e-3", "--out", str(out), "--quiet"]) == 0
+  table = (out / "sweep.md").read_text().splitlines()
+  assert len(table) == 2 + 2 and "actor_lr" in table[2]
+  rows = (out / "sweep.csv").read_text().splitlines()
+  assert len(rows) == 1 + 2 * 2   # header + grid points x seeds
+  finals = [float(line.split("|")[4].split("±")[0]) for line in table[2:]]
+  assert finals == sorted(finals, reverse=True)
+  assert sweep.main(["--grid", "nope=1"]) == 2
