@@ -76,6 +76,18 @@ def pretrain(args) -> str:
   return run_dir
 
 
+def method_label(cfg) -> str:
+  """The method's name in metrics.csv, figures and tables: variants say what differs."""
+  if cfg.method != "hlp":
+    return cfg.method
+  parts = ["hlp"]
+  if cfg.modulation != "hadamard":
+    parts.append(cfg.modulation)
+  if cfg.modulate_layers:
+    parts.append("L" + "".join(map(str, cfg.modulate_layers)))
+  return "-".join(parts)
+
+
 def _ckpt_every(args) -> int:
   every = getattr(args, "ckpt_every", None)
   every = 5 if every is None else every
@@ -200,7 +212,8 @@ def transfer(args) -> str:
       cfg = cfgs[method]
       policy = make_policy(cfg, llp_cfg, env.observation_size, env.action_size)
       hps = stack_hparams([dataclasses.replace(cfg, direction=d).hparams() for d, _, _ in batch])
-      labels = [dict(method=method, direction=d, seed=s) for d, _, s in batch]
+      label = method_label(cfg)
+      labels = [dict(method=label, direction=d, seed=s) for d, _, s in batch]
       keys = _keys([s for _, _, s in batch])
       if method == "zeroshot":
         _zeroshot(cfg, env, policy, keys, hps, frozen, labels, writer)
@@ -209,7 +222,7 @@ def transfer(args) -> str:
                               quiet=args.quiet, title=method, time_limit_s=args.time_limit,
                               ckpt_dir=os.path.join(run_dir, "ckpt", method),
                               ckpt_every=ckpt_every, resume=bool(resume))
-        checkpoint.save_tree(os.path.join(run_dir, method), result.state.learner.policy)
+        checkpoint.save_tree(os.path.join(run_dir, label), result.state.learner.policy)
       done[method] = writer.size()
       with open(done_path + ".tmp", "w") as f:
         json.dump(done, f)

@@ -222,7 +222,7 @@ def make_cascade_policy(cfg, llp_cfg, obs_size: int, levels: int,
 # Width -------------------------------------------------------------------------------------------
 
 def stack_llps(llps: Sequence[dict]) -> dict:
-  """``[{'actor', 'obs_stats'}, ...]`` of one architecture -> one tree with a leading LLP axis."""
+  """LLPs ``[{'actor', 'obs_stats'}, ...]`` of one architecture -> one tree on a leading LLP axis."""
   return jax.tree.map(lambda *xs: jnp.stack(xs), *llps)
 
 
