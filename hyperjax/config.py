@@ -196,9 +196,9 @@ PRESETS = {
                   eval_every=3_200, warmup_steps=3_200, buffer_size=32_768, batch_size=128,
                   updates_per_step=2, actor_hidden=(64, 64), critic_hidden=(64, 64),
                   hyper_hidden=(64,), n_step=3),
-    "cpu": dict(steps=600_000, num_envs=64, num_eval_envs=10, episode_length=1000,
-                eval_every=64_000, warmup_steps=10_240, buffer_size=600_000, batch_size=256,
-                updates_per_step=4, actor_hidden=(256, 256), critic_hidden=(256, 256),
+    "cpu": dict(steps=400_000, num_envs=32, num_eval_envs=10, episode_length=1000,
+                eval_every=32_000, warmup_steps=10_240, buffer_size=400_000, batch_size=256,
+                updates_per_step=2, actor_hidden=(256, 256), critic_hidden=(256, 256),
                 n_step=3, gamma=0.97, tau=0.01, expl_noise=0.2, policy_delay=2, actor_lr=1e-3,
                 critic_lr=1e-3),
     "paper": dict(steps=3_000_000, num_envs=32, num_eval_envs=10, episode_length=1000,
@@ -220,7 +220,7 @@ PRESETS = {
 # task needs fewer parallel envs (a chunk holds one 1000-step episode of every env).
 TRANSFER_OVERRIDES = {
     "cpu": dict(steps=256_000, eval_every=32_000, num_envs=32, warmup_steps=4_096,
-                buffer_size=256_000),
+                buffer_size=256_000, updates_per_step=2),
     "paper": dict(steps=1_000_000),
     "fast": dict(steps=1_024_000, num_envs=128, eval_every=128_000, warmup_steps=16_384,
                  buffer_size=1_024_000, batch_size=2048, updates_per_step=4),
