@@ -10,7 +10,10 @@ import json
 import os
 import random
 import shutil
+import contextlib
+import io
 import subprocess
+import traceback
 import sys
 import time
 
@@ -243,6 +246,10 @@ EXPECTED_IN_MESSAGE = {
 }
 
 
+# These also run as real subprocesses: the whole program, stderr and exit code as a user sees them.
+SUBPROCESS_CASES = ("unknown-option", "seed-overflow", "cpu-preset", "steps-0")
+
+
 @pytest.fixture(scope="module")
 def bad_results(workspace, tmp_path_factory):
   """Runs every bad case in its own empty cwd, two at a time (start-up is most of the cost);
@@ -270,14 +277,30 @@ def bad_results(workspace, tmp_path_factory):
   watched = [workspace / "runs", notrun, corrupt, antcfg, existing]
 
   def one(case):
+    """In-process (start-up is most of a subprocess's cost); a few cases also in a subprocess."""
     case_id, argv = case
     cwd = root / "cwd" / case_id
     cwd.mkdir(parents=True)
-    return case_id, run_cli([a.format(**paths) for a in argv], cwd=cwd, timeout=300), cwd
+    argv = [a.format(**paths) for a in argv]
+    if case_id in SUBPROCESS_CASES:
+      return case_id, run_cli(argv, cwd=cwd, timeout=300), cwd
+    out, err, old = io.StringIO(), io.StringIO(), os.getcwd()
+    os.chdir(cwd)
+    try:
+      with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+          code = cli.main(argv)
+        except SystemExit as e:
+          code = e.code
+        except Exception:  # pylint: disable=broad-except
+          err.write(traceback.format_exc())
+          code = -1
+    finally:
+      os.chdir(old)
+    return case_id, subprocess.CompletedProcess(argv, code, out.getvalue(), err.getvalue()), cwd
 
   before = [snapshot(p) for p in watched]
-  with concurrent.futures.ThreadPoolExecutor(max_workers=2) as pool:
-    results = {case_id: (proc, cwd) for case_id, proc, cwd in pool.map(one, BAD_CASES)}
+  results = {case_id: (proc, cwd) for case_id, proc, cwd in map(one, BAD_CASES)}
   after = [snapshot(p) for p in watched]
   assert after == before, "a bad invocation changed a prepared folder or an existing run"
   return results
