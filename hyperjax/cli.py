@@ -195,6 +195,9 @@ def main(argv=None) -> int:
   parser = build_parser()
   args = parser.parse_args(_attach_dash_directions(sys.argv[1:] if argv is None else list(argv)))
   try:
+    limit = getattr(args, "time_limit", None)
+    if limit is not None and not (limit > 0 and limit < float("inf")):
+      raise UsageError(f"--time-limit must be a positive number of seconds, got {limit}")
     if args.command in ("pretrain", "transfer"):
       from hyperjax.sharding import maybe_initialize_distributed
       maybe_initialize_distributed()

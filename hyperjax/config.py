@@ -141,6 +141,8 @@ class Config:
       value = getattr(self, name)
       if not (value >= 0 and math.isfinite(value)):
         raise ValueError(f"{name} must be a finite number >= 0, got {value}")
+    if not math.isfinite(self.expl_noise_min):
+      raise ValueError(f"expl_noise_min must be finite, got {self.expl_noise_min}")
     if self.iters_per_chunk < self.episode_length:
       raise ValueError(f"eval_every={self.eval_every} gives chunks of {self.iters_per_chunk} "
                        f"iterations, shorter than an episode ({self.episode_length}); set "

@@ -123,6 +123,8 @@ def cascade_levels(cfg, llp_cfg, obs_size: int, levels: int,
     raise ValueError(f"a cascade needs levels >= 2 (the LLP and one hypernetwork), got {levels}")
   if hidden is None:
     hidden = [tuple(cfg.hyper_hidden)] * (levels - 1)
+  if not all(isinstance(h, (tuple, list)) for h in hidden):
+    raise ValueError(f"hidden takes one tuple of widths per hypernetwork level, got {hidden!r}")
   hidden = [tuple(h) for h in hidden]
   if len(hidden) != levels - 1:
     raise ValueError(f"hidden gives {len(hidden)} trunk(s), but {levels} levels have "
@@ -222,7 +224,7 @@ def make_cascade_policy(cfg, llp_cfg, obs_size: int, levels: int,
 # Width -------------------------------------------------------------------------------------------
 
 def stack_llps(llps: Sequence[dict]) -> dict:
-  """LLPs ``[{'actor', 'obs_stats'}, ...]`` of one architecture -> one tree on a leading LLP axis."""
+  """LLPs ``[{'actor', 'obs_stats'}, ...]`` of one architecture -> one tree, LLP axis first."""
   return jax.tree.map(lambda *xs: jnp.stack(xs), *llps)
 
 
