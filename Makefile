@@ -14,7 +14,7 @@ COMMON = $(call opt,PRESET,--preset) $(call opt,SEEDS,--seeds) $(call opt,STEPS,
          $(call opt,OUT,--out) $(call opt,RESUME,--resume) $(call opt,CKPT_EVERY,--ckpt-every) \
          $(if $(FORCE),--force,) $(if $(QUIET),--quiet,) $(ARGS)
 
-.PHONY: test pretrain transfer transfer-all sweep figures bench render clean
+.PHONY: test pretrain transfer transfer-all sweep figures bench render osmesa clean
 
 $(STAMP): pyproject.toml
 	@test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
@@ -22,7 +22,7 @@ $(STAMP): pyproject.toml
 	$(VENV)/bin/python -m pip install -q -e '.[test]'
 	@touch $(STAMP)
 
-test: $(DEPS)
+test: $(DEPS) osmesa
 	$(PY_RUN) -m pytest -q tests
 
 pretrain: $(DEPS)
@@ -46,8 +46,16 @@ figures: $(DEPS)
 bench: $(DEPS)
 	$(PY_RUN) experiments/bench.py $(ARGS)
 
-render: $(DEPS)
-	$(PY_RUN) -m hyperjax render --run '$(RUN)' $(call opt,DIR,--dir) $(call opt,OUT,--out) $(ARGS)
+# MuJoCo's offscreen renderer on a CPU needs OSMesa (Debian's libosmesa6); on a GPU, EGL.
+osmesa: $(DEPS)
+	@$(PY_RUN) -c "import ctypes.util, sys; sys.exit(ctypes.util.find_library('OSMesa') is None)" || { \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	    apt-get update -qq && apt-get install -y -qq libosmesa6 >/dev/null; \
+	  else echo "render: OSMesa is missing: run 'sudo apt-get install -y libosmesa6' (not needed on a GPU with EGL)" >&2; fi; }
+
+render: $(DEPS) osmesa
+	$(PY_RUN) -m hyperjax render --run '$(RUN)' $(call opt,DIR,--dir) $(call opt,OUT,--out) \
+	  $(call opt,METHOD,--method) $(call opt,SEED_INDEX,--seed-index) $(call opt,STEPS,--steps) $(ARGS)
 
 clean:
 	rm -rf .pytest_cache build *.egg-info

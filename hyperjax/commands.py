@@ -223,6 +223,9 @@ def transfer(args) -> str:
                               ckpt_dir=os.path.join(run_dir, "ckpt", method),
                               ckpt_every=ckpt_every, resume=bool(resume))
         checkpoint.save_tree(os.path.join(run_dir, label), result.state.learner.policy)
+        stats = result.state.learner.obs_stats
+        checkpoint.save_tree(os.path.join(run_dir, f"{label}-obs_stats"),
+                             {"mean": stats.mean, "var": stats.var, "count": stats.count})
       done[method] = writer.size()
       with open(done_path + ".tmp", "w") as f:
         json.dump(done, f)

@@ -1,0 +1,141 @@
+"""``hyperjax render``: a GIF with one frame per state and a trajectory PNG from a point-mass
+pretrain run (CLI in-process), the right (direction, seed) of a transfer run, an HLP at its
+identity start replaying its LLP's episode, episodes cut at termination, and the MJX Ant drawn
+offscreen by MuJoCo (OSMesa on a CPU)."""
+
+import os
+
+import imageio.v3 as iio
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from hyperjax import checkpoint, render, runio
+from hyperjax.cli import main
+from hyperjax.config import make_config
+from hyperjax.ddpg import Policy, make_actor_policy
+from hyperjax.envs import make_env
+from hyperjax.envs.point import PointMass
+from hyperjax.envs.wrappers import EpisodeAutoReset
+from hyperjax.transfer import make_policy
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+pytestmark = pytest.mark.filterwarnings("ignore:Brax System:UserWarning")
+
+
+@pytest.fixture(scope="module")
+def pretrain_run(tmp_path_factory):
+  """A smoke pretrain of the point mass (one seed, one chunk), run by the CLI in this process."""
+  run = tmp_path_factory.mktemp("render") / "pretrain"
+  assert main(["pretrain", "--preset", "smoke", "--env", "point", "--steps", "6400", "--out",
+               str(run), "--quiet"]) == 0
+  return run
+
+
+def _fake_transfer_run(path, llp_run, method, dirs, seeds):
+  """A transfer run directory as ``commands.transfer`` writes it, with untrained params: element
+  b of the (direction, seed) batch is initialised from PRNGKey(b), so each is told apart."""
+  llp_cfg, frozen_all = checkpoint.load_llp(str(llp_run))
+  cfg = make_config("smoke", env="point", method=method, direction=dirs[0])
+  policy = make_policy(cfg, llp_cfg, 4, 2)
+  frozen = jax.tree.map(lambda x: x[0], frozen_all)
+  params = [policy.init(jax.random.PRNGKey(b), frozen) for b in range(len(dirs) * len(seeds))]
+  os.makedirs(path)
+  runio.write_config(str(path), "transfer", cfg, preset="smoke", seeds=seeds, directions=dirs,
+                     methods=[method], llp=os.path.abspath(llp_run),
+                     configs={method: cfg.to_dict()})
+  checkpoint.save_tree(str(path / method), jax.tree.map(lambda *xs: jnp.stack(xs), *params))
+  return params
+
+
+def test_render_writes_a_gif_of_every_state_and_a_trajectory_png(pretrain_run, capsys):
+  assert main(["render", "--run", str(pretrain_run), "--dir", "+x", "--steps", "20"]) == 0
+  gif = pretrain_run / "episode-pretrain_+x_seed0.gif"
+  png = pretrain_run / "trajectory-pretrain_+x_seed0.png"
+  assert capsys.readouterr().out.split() == [str(gif), str(png)]
+  frames = iio.imread(gif, index=None)
+  assert frames.shape[0] == 21   # the reset state and 20 steps (the arena is far away)
+  assert frames.shape[-1] == 3 and frames.std() > 10
+  assert all(np.any(a != b) for a, b in zip(frames[:-1], frames[1:]))
+  assert png.read_bytes()[:8] == PNG_MAGIC
+
+
+def test_rollout_is_the_policy_stepped_through_the_env(pretrain_run):
+  spec = render.load_run_policy(str(pretrain_run), direction="-y")
+  assert (spec.method, spec.direction, spec.seed, spec.note) == ("pretrain", "-y", 0, None)
+  episode = render.rollout(spec.cfg, spec.env, spec.policy, spec.params, spec.frozen,
+                           spec.obs_stats, 5, "-y", jax.random.PRNGKey(0))
+  state = spec.env.reset(jax.random.PRNGKey(0), jnp.array([0.0, 0.0, -1.0]))
+  xy, rewards = [state.pipeline_state[:2]], []
+  for _ in range(5):
+    state = spec.env.step(state, spec.policy.apply(spec.params, {}, state.obs, spec.obs_stats))
+    xy.append(state.pipeline_state[:2])
+    rewards.append(state.reward)
+  np.testing.assert_allclose(episode.xy, np.stack(xy), rtol=1e-5, atol=1e-6)
+  np.testing.assert_allclose(episode.rewards, np.stack(rewards), rtol=1e-5, atol=1e-6)
+  assert episode.length == 5 and not episode.terminated and episode.dt == pytest.approx(0.1)
+
+
+def test_rollout_stops_at_termination():
+  env = EpisodeAutoReset(PointMass(arena=0.3, reset_noise_scale=0.0), 100)
+  push_x = Policy(None, lambda params, frozen, obs, stats: jnp.array([1.0, 0.0]), None)
+  episode = render.rollout(make_config("smoke", env="point"), env, push_x, {}, {}, None, 50, "+x",
+                           jax.random.PRNGKey(0))
+  # v' = v + 0.1 (4 - v) = 0.4, 0.76, 1.084, 1.3756; p' = p + 0.1 v' leaves |p| <= 0.3 at step 4.
+  assert episode.terminated and episode.length == 4 and episode.qpos.shape == (5, 2)
+  np.testing.assert_allclose(episode.xy[:, 0], [0.0, 0.04, 0.116, 0.2244, 0.36196], rtol=1e-5)
+  np.testing.assert_allclose(episode.rewards, [0.3, 0.66, 0.984, 1.2756], rtol=1e-5)  # v - 0.1
+
+
+def test_transfer_run_renders_the_chosen_direction_and_seed(pretrain_run, tmp_path, capsys):
+  run = tmp_path / "scratch"
+  params = _fake_transfer_run(run, pretrain_run, "scratch", ["+x", "-y"], [0, 1])
+  spec = render.load_run_policy(str(run), direction="-y", seed_index=1)
+  assert (spec.method, spec.direction, spec.seed) == ("scratch", "-y", 1)
+  expected = params[1 * 2 + 1]   # batch order: (d, s) for d in directions for s in seeds
+  jax.tree.map(np.testing.assert_array_equal, spec.params, expected)
+  assert "no observation statistics" in spec.note
+  for bad in (["--dir", "+y"], ["--seed-index", "2"], ["--method", "hlp"]):
+    assert main(["render", "--run", str(run), *bad]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("hyperjax: error: ") and err.count("\n") == 1, err
+  assert main(["render", "--run", str(tmp_path / "missing")]) == 2
+
+
+def test_hlp_at_its_identity_start_replays_its_llp(pretrain_run, tmp_path, capsys):
+  run = tmp_path / "hlp"
+  _fake_transfer_run(run, pretrain_run, "hlp", ["-y"], [0])
+  out = tmp_path / "out"
+  assert main(["render", "--run", str(run), "--steps", "10", "--out", str(out)]) == 0
+  assert sorted(os.listdir(out)) == ["episode-hlp_-y_seed0.gif", "trajectory-hlp_-y_seed0.png"]
+  assert "no observation statistics" in capsys.readouterr().err
+  episodes = []
+  for run_dir in (run, pretrain_run):
+    spec = render.load_run_policy(str(run_dir), direction="-y")
+    episodes.append(render.rollout(spec.cfg, spec.env, spec.policy, spec.params, spec.frozen,
+                                   spec.obs_stats, 10, "-y", jax.random.PRNGKey(spec.seed)))
+  hlp, llp = episodes
+  np.testing.assert_array_equal(hlp.qpos, llp.qpos)
+  assert hlp.ret == llp.ret and np.ptp(llp.xy, axis=0).max() > 0
+
+
+def test_ant_is_rendered_offscreen_from_mjx_states():
+  try:
+    render.make_renderer(16, 16).close()
+  except ValueError as e:
+    pytest.skip(str(e))
+  env = make_env("ant", None, 100)
+  policy = make_actor_policy(env.observation_size, env.action_size, (16,), False)
+  params = policy.init(jax.random.PRNGKey(1), {})
+  episode = render.rollout(make_config("smoke", env="ant", obs_norm=False), env, policy, params,
+                           {}, None, 4, None, jax.random.PRNGKey(0))
+  assert episode.qpos.shape == (5, 15) and not episode.terminated
+  assert np.abs(episode.qpos[-1] - episode.qpos[0]).max() > 1e-3   # the Ant moved
+  frames = render.render_frames(episode.qpos, 48, 64)
+  assert frames.shape == (5, 48, 64, 3) and frames.dtype == np.uint8
+  assert all(f.reshape(-1, 3).std(0).max() > 10 for f in frames)   # not one colour
+  assert all(np.any(a[:-3] != b[:-3]) for a, b in zip(frames[:-1], frames[1:]))  # bar aside
+  with pytest.raises(ValueError, match="15 coordinates"):
+    render.render_frames(episode.qpos[:, :7], 48, 64)
