@@ -14,7 +14,7 @@ import numpy as np
 
 from hyperjax import checkpoint, runio
 from hyperjax.cli import DIRECTIONS, UsageError, _config_overrides, default_preset
-from hyperjax.config import METHODS, TRANSFER_OVERRIDES, Config, make_config
+from hyperjax.config import METHODS, PAPER_METHODS, TRANSFER_OVERRIDES, Config, make_config
 from hyperjax.envs import direction_label, make_env, parse_direction
 
 INHERITED_FROM_LLP = ("env", "contact_forces", "episode_length", "actor_hidden", "obs_norm",
@@ -85,6 +85,8 @@ def method_label(cfg) -> str:
     parts.append(cfg.modulation)
   if cfg.modulate_layers:
     parts.append("L" + "".join(map(str, cfg.modulate_layers)))
+  if cfg.levels > 2:
+    parts.append(f"depth{cfg.levels}")
   return "-".join(parts)
 
 
@@ -140,7 +142,7 @@ def parse_dirs(text: str) -> list[str]:
 
 def parse_methods(text: str) -> list[str]:
   if text.strip().lower() == "all":
-    return list(METHODS)
+    return list(PAPER_METHODS)
   methods = [m.strip() for m in text.split(",")]
   for m in methods:
     if m not in METHODS:
@@ -210,15 +212,22 @@ def transfer(args) -> str:
       if method in done:
         continue
       cfg = cfgs[method]
-      policy = make_policy(cfg, llp_cfg, env.observation_size, env.action_size)
+      policy = make_policy(cfg, llp_cfg, env.observation_size, env.action_size, n_llp)
+      method_frozen = frozen
+      if method == "mixture":   # every LLP seed of the pretrain run, for every batch element
+        if n_llp < 2:
+          raise UsageError(f"--method mixture needs an LLP run with >= 2 seeds; {llp_dir} has 1 "
+                           f"(pretrain with --seeds 2 or more)")
+        method_frozen = {"llps": jax.tree.map(
+            lambda x: np.broadcast_to(x, (len(batch),) + x.shape), frozen_all)}
       hps = stack_hparams([dataclasses.replace(cfg, direction=d).hparams() for d, _, _ in batch])
       label = method_label(cfg)
       labels = [dict(method=label, direction=d, seed=s) for d, _, s in batch]
       keys = _keys([s for _, _, s in batch])
       if method == "zeroshot":
-        _zeroshot(cfg, env, policy, keys, hps, frozen, labels, writer)
+        _zeroshot(cfg, env, policy, keys, hps, method_frozen, labels, writer)
       else:
-        result = run_training(cfg, env, policy, keys, hps, frozen, labels, writer=writer,
+        result = run_training(cfg, env, policy, keys, hps, method_frozen, labels, writer=writer,
                               quiet=args.quiet, title=method, time_limit_s=args.time_limit,
                               ckpt_dir=os.path.join(run_dir, "ckpt", method),
                               ckpt_every=ckpt_every, resume=bool(resume))

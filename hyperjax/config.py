@@ -16,7 +16,8 @@ from flax import struct
 from hyperjax.envs import ENV_NAMES, parse_direction, task_vector
 from hyperjax.modulation import MODULATIONS
 
-METHODS = ("hlp", "finetune", "scratch", "zeroshot")
+METHODS = ("hlp", "finetune", "scratch", "zeroshot", "mixture")
+PAPER_METHODS = ("hlp", "finetune", "scratch", "zeroshot")   # what --method all runs
 
 
 def _field(default, doc: str, traced: bool = False):
@@ -68,6 +69,8 @@ class Config:
   modulate_layers: Tuple[int, ...] = _field((), "LLP hidden layers the HLP modulates (empty: all)")
   lora_rank: int = _field(4, "rank of the lora modulation")
   hyper_hidden: Tuple[int, ...] = _field((256, 256), "hidden layer widths of the HLP trunk")
+  levels: int = _field(2, "hyperarchy depth: 2 is the paper's HLP over the LLP; 3+ add "
+                       "hypernetworks that each modulate the trunk of the level below")
   seed: int = _field(0, "first seed; seeds are seed, seed+1, ...")
 
   # Derived sizes -------------------------------------------------------------------------------
@@ -159,6 +162,10 @@ class Config:
                        f"need at least {(self.warmup_iters + self.iters_per_chunk) * self.num_envs}")
     if self.method not in METHODS:
       raise ValueError(f"unknown method {self.method!r}: expected one of {', '.join(METHODS)}")
+    if self.levels < 2:
+      raise ValueError(f"levels must be >= 2 (the HLP over the LLP), got {self.levels}")
+    if self.levels > 2 and not self.hyper_hidden:
+      raise ValueError("levels > 2 needs a non-empty hyper_hidden (the trunk the level above modulates)")
     if self.modulation not in MODULATIONS:
       raise ValueError(f"unknown modulation {self.modulation!r}: expected one of "
                        f"{', '.join(MODULATIONS)}")

@@ -55,10 +55,17 @@ def make_hlp_policy(cfg, llp_cfg, obs_size: int) -> Policy:
   return Policy(init, apply, init_obs_stats)
 
 
-def make_policy(cfg, llp_cfg, obs_size: int, action_size: int) -> Policy:
-  """The policy of ``cfg.method`` (see module docstring). Finetune/zeroshot keep the LLP's net."""
+def make_policy(cfg, llp_cfg, obs_size: int, action_size: int, num_llps: int = 1) -> Policy:
+  """The policy of ``cfg.method`` (see module docstring). Finetune/zeroshot keep the LLP's net;
+  ``hlp`` with ``levels > 2`` is a cascade, ``mixture`` softly indexes ``num_llps`` LLPs
+  (``hyperjax.hierarchy``)."""
+  from hyperjax import hierarchy
+  if cfg.method == "hlp" and cfg.levels > 2:
+    return hierarchy.make_cascade_policy(cfg, llp_cfg, obs_size, cfg.levels)
   if cfg.method == "hlp":
     return make_hlp_policy(cfg, llp_cfg, obs_size)
+  if cfg.method == "mixture":
+    return hierarchy.make_mixture_policy(cfg, llp_cfg, obs_size, action_size, num_llps)
   if cfg.method == "scratch":
     return make_actor_policy(obs_size, action_size, cfg.actor_hidden, cfg.layer_norm)
   if cfg.method == "finetune":
