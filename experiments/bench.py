@@ -26,17 +26,16 @@ import jax.numpy as jnp
 import numpy as np
 
 
-def env_throughput(env, num_envs: int, steps: int, key=None) -> dict:
+def _time_rollout(reset_fn, step_fn, action_size, num_envs: int, steps: int) -> dict:
   """Env steps/s of ``steps`` sequential batched steps with uniform random actions."""
-  key = jax.random.PRNGKey(0) if key is None else key
-  reset = jax.jit(jax.vmap(env.reset))
-  state = reset(jax.random.split(key, num_envs))
+  key = jax.random.PRNGKey(0)
+  state = jax.jit(reset_fn)(jax.random.split(key, num_envs))
 
   @jax.jit
   def rollout(state, key):
     def body(carry, k):
-      action = jax.random.uniform(k, (num_envs, env.action_size), minval=-1, maxval=1)
-      return jax.vmap(env.step)(carry, action), None
+      action = jax.random.uniform(k, (num_envs, action_size), minval=-1, maxval=1)
+      return step_fn(carry, action), None
     state, _ = jax.lax.scan(body, state, jax.random.split(key, steps))
     return state
 
@@ -52,6 +51,11 @@ def env_throughput(env, num_envs: int, steps: int, key=None) -> dict:
   best = float(np.median(times))
   return dict(num_envs=num_envs, steps=steps, seconds=best, env_steps_per_s=num_envs * steps / best,
               ms_per_step=1e3 * best / steps, compile_s=compile_s)
+
+
+def env_throughput(env, num_envs: int, steps: int) -> dict:
+  """Our (unbatched) env, vmapped."""
+  return _time_rollout(jax.vmap(env.reset), jax.vmap(env.step), env.action_size, num_envs, steps)
 
 
 def peak_memory_gb() -> float | None:
@@ -84,29 +88,7 @@ def bench_envs(sizes, steps, log):
 
 def _brax_throughput(env, num_envs, steps):
   """Brax's training wrappers are batched already (VmapWrapper inside)."""
-  key = jax.random.PRNGKey(0)
-  state = jax.jit(env.reset)(jax.random.split(key, num_envs))
-
-  @jax.jit
-  def rollout(state, key):
-    def body(carry, k):
-      action = jax.random.uniform(k, (num_envs, env.action_size), minval=-1, maxval=1)
-      return env.step(carry, action), None
-    state, _ = jax.lax.scan(body, state, jax.random.split(key, steps))
-    return state
-
-  t = time.perf_counter()
-  compiled = rollout.lower(state, key).compile()
-  compile_s = time.perf_counter() - t
-  state = jax.block_until_ready(compiled(state, key))
-  times = []
-  for i in range(3):
-    t = time.perf_counter()
-    state = jax.block_until_ready(compiled(state, jax.random.fold_in(key, i)))
-    times.append(time.perf_counter() - t)
-  best = float(np.median(times))
-  return dict(num_envs=num_envs, steps=steps, seconds=best, env_steps_per_s=num_envs * steps / best,
-              ms_per_step=1e3 * best / steps, compile_s=compile_s)
+  return _time_rollout(env.reset, env.step, env.action_size, num_envs, steps)
 
 
 class _Reached(Exception):

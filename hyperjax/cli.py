@@ -96,6 +96,26 @@ def _config_overrides(args, skip=()) -> dict:
           if f.name not in skip and getattr(args, f.name, None) is not None}
 
 
+def _add_run_options(parser, presets: str, seeds_help: str) -> None:
+  """Options shared by ``pretrain`` and ``transfer``."""
+  parser.add_argument("--preset", default=None,
+                      help=f"one of {presets} (default: fast with an accelerator, else cpu)")
+  parser.add_argument("--seeds", type=_parse_int, default=1, help=seeds_help)
+  parser.add_argument("--steps", type=_parse_int, default=None,
+                      help="env steps per run (default: the preset's)")
+  parser.add_argument("--out", default=None, help="run directory (default: a new one under runs/)")
+  parser.add_argument("--force", action="store_true", help="write into an existing --out directory")
+  parser.add_argument("--quiet", action="store_true", help="no progress lines")
+  parser.add_argument("--resume", default=None, metavar="RUN_DIR",
+                      help="carry on a killed run from its newest checkpoint (other options are "
+                      "ignored)")
+  parser.add_argument("--ckpt-every", type=_parse_int, default=None,
+                      help="checkpoint the whole training state every N chunks, 0: never "
+                      "(default: 5)")
+  parser.add_argument("--time-limit", type=float, default=None,
+                      help="stop after the chunk that ends past this many seconds (default: none)")
+
+
 def build_parser() -> argparse.ArgumentParser:
   parser = _Parser(prog="hyperjax", description="Hyper-archical RL: pretrain an LLP with twin-critic "
                    "DDPG on the Ant source task, transfer with a hypernetwork HLP.")
@@ -107,19 +127,7 @@ def build_parser() -> argparse.ArgumentParser:
   p = sub.add_parser("pretrain", help="pretrain the LLP on the source task (speed in any direction)",
                      description="Pretrain the LLP with twin-critic DDPG; writes a run directory "
                      "with config.json, metrics.csv, TensorBoard files and llp/ (orbax).")
-  p.add_argument("--preset", default=None,
-                 help=f"one of {presets} (default: fast with an accelerator, else cpu)")
-  p.add_argument("--seeds", type=_parse_int, default=1, help="seeds vmapped as one program (default: 1)")
-  p.add_argument("--steps", type=_parse_int, default=None, help="env steps per seed (default: the preset's)")
-  p.add_argument("--out", default=None, help="run directory (default: a new one under runs/)")
-  p.add_argument("--force", action="store_true", help="write into an existing --out directory")
-  p.add_argument("--quiet", action="store_true", help="no progress lines")
-  p.add_argument("--resume", default=None, metavar="RUN_DIR",
-                 help="carry on a killed run from its newest checkpoint (other options are ignored)")
-  p.add_argument("--ckpt-every", type=_parse_int, default=None,
-                 help="checkpoint the whole training state every N chunks, 0: never (default: 5)")
-  p.add_argument("--time-limit", type=float, default=None,
-                 help="stop after the chunk that ends past this many seconds (default: none)")
+  _add_run_options(p, presets, seeds_help="seeds vmapped as one program (default: 1)")
   _add_config_options(p, skip=("steps", "method"))
 
   t = sub.add_parser("transfer", help="train an HLP (or a baseline) on target directions",
@@ -129,18 +137,7 @@ def build_parser() -> argparse.ArgumentParser:
                  help="target direction(s): +x, -x, +y, -y, degrees, a comma list, or all")
   t.add_argument("--method", default="hlp", help=f"one of {', '.join(METHODS)}, a comma list, or all")
   t.add_argument("--llp", default=None, help="pretrain run directory (default: the newest under runs/)")
-  t.add_argument("--preset", default=None, help=f"one of {presets} (default: fast with an accelerator, else cpu)")
-  t.add_argument("--seeds", type=_parse_int, default=1, help="seeds per direction (default: 1)")
-  t.add_argument("--steps", type=_parse_int, default=None, help="env steps per run (default: the preset's)")
-  t.add_argument("--out", default=None, help="run directory (default: a new one under runs/)")
-  t.add_argument("--force", action="store_true", help="write into an existing --out directory")
-  t.add_argument("--quiet", action="store_true", help="no progress lines")
-  t.add_argument("--resume", default=None, metavar="RUN_DIR",
-                 help="carry on a killed run from its newest checkpoint (other options are ignored)")
-  t.add_argument("--ckpt-every", type=_parse_int, default=None,
-                 help="checkpoint the whole training state every N chunks, 0: never (default: 5)")
-  t.add_argument("--time-limit", type=float, default=None,
-                 help="stop after the chunk that ends past this many seconds (default: none)")
+  _add_run_options(t, presets, seeds_help="seeds per direction (default: 1)")
   _add_config_options(t, skip=("steps", "method", "direction"))
 
   f = sub.add_parser("figures", help="Figure 2, Figure 3 and the results table from runs",

@@ -1,0 +1,26 @@
+"""`--help` lists every config field with its own doc text and default (one source of truth)."""
+
+import dataclasses
+
+import pytest
+
+from hyperjax import cli
+from hyperjax.config import Config
+
+
+@pytest.mark.parametrize("command, skip", [("pretrain", {"steps", "method"}),
+                                           ("transfer", {"steps", "method", "direction"})])
+def test_every_config_field_is_in_help(command, skip, capsys):
+  with pytest.raises(SystemExit) as e:
+    cli.main([command, "--help"])
+  assert e.value.code == 0
+  text = " ".join(capsys.readouterr().out.split())   # undo argparse's line wrapping
+  for field in dataclasses.fields(Config):
+    if field.name in skip:
+      continue
+    assert "--" + field.name.replace("_", "-") in text, field.name
+    doc = " ".join(field.metadata["doc"].split())
+    assert doc[:40] in text, field.name
+  for option in ("--preset", "--seeds", "--steps", "--out", "--resume", "--ckpt-every"):
+    assert option in text
+  assert "(default: 1024)" in text   # num_envs' default is shown
