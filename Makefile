@@ -23,7 +23,7 @@ $(STAMP): pyproject.toml
 	@touch $(STAMP)
 
 test: $(DEPS) osmesa
-	$(PY_RUN) -m pytest -q tests
+	$(PY_RUN) -m pytest -q --durations=15 tests
 
 pretrain: $(DEPS)
 	$(PY_RUN) -m hyperjax pretrain $(COMMON)

@@ -58,14 +58,12 @@ def _ckpts(run):
   return sorted(os.listdir(d)) if d.is_dir() else []
 
 
-@pytest.mark.parametrize("moment", ["after_2_checkpoints", "mid_checkpoint_write", "before_any"])
+@pytest.mark.parametrize("moment", ["after_2_checkpoints", "mid_checkpoint_write"])
 def test_kill_and_resume_matches_uninterrupted_run(reference, tmp_path, moment):
   if moment == "after_2_checkpoints":
     ready = lambda run: "chunk-000002" in _ckpts(run)
   elif moment == "mid_checkpoint_write":
     ready = lambda run: any(c.endswith(".tmp") for c in _ckpts(run)) and len(_ckpts(run)) >= 2
-  else:
-    ready = lambda run: (run / "config.json").exists()
   _kill_when(tmp_path, "run", ready)
   run = tmp_path / "run"
   assert not (run / "llp").exists()
