@@ -80,7 +80,10 @@ def save_state(ckpt_dir: str, chunks_done: int, state, progress: dict) -> str:
   shutil.rmtree(tmp, ignore_errors=True)
   os.makedirs(tmp)
   leaves = jax.tree.leaves(state)
-  save_tree(os.path.join(tmp, "state"), {f"{i:05d}": leaf for i, leaf in enumerate(leaves)})
+  # Orbax refuses zero-size arrays (MJX data has some, e.g. with no constraints); their content
+  # is their shape, which the template gives back on load.
+  save_tree(os.path.join(tmp, "state"), {f"{i:05d}": leaf for i, leaf in enumerate(leaves)
+                                         if leaf.size > 0})
   with open(os.path.join(tmp, "progress.json"), "w") as f:
     json.dump(dict(progress, num_leaves=len(leaves)), f)
     f.flush()
@@ -105,6 +108,10 @@ def latest_state(ckpt_dir: str) -> str | None:
   return os.path.join(ckpt_dir, done[-1]) if done else None
 
 
+def _size(leaf) -> int:
+  return int(np.prod(leaf.shape))
+
+
 def load_state(path: str, template):
   """Restores a state saved by ``save_state`` into the structure of ``template``."""
   import jax.numpy as jnp
@@ -112,11 +119,15 @@ def load_state(path: str, template):
     progress = json.load(f)
   flat = load_tree(os.path.join(path, "state"))
   leaves, treedef = jax.tree.flatten(template)
-  if len(flat) != len(leaves) or progress.get("num_leaves") != len(leaves):
+  expected = sum(1 for leaf in leaves if _size(leaf) > 0)
+  if len(flat) != expected or progress.get("num_leaves") != len(leaves):
     raise ValueError(f"checkpoint {path} does not match this run's state ({len(flat)} arrays, "
-                     f"expected {len(leaves)})")
+                     f"expected {expected})")
   restored = []
   for i, leaf in enumerate(leaves):
+    if _size(leaf) == 0:
+      restored.append(jnp.zeros(leaf.shape, leaf.dtype))
+      continue
     value = flat[f"{i:05d}"]
     if tuple(value.shape) != tuple(leaf.shape):
       raise ValueError(f"checkpoint {path}: array {i} has shape {value.shape}, expected {leaf.shape}")

@@ -166,13 +166,18 @@ def test_make_pretrain_on_ant(tmp_path):
   """The slow one: ``make pretrain`` on the default env (MJX Ant compiled on the CPU)."""
   out = tmp_path / "ant"
   t0 = time.perf_counter()
-  proc = subprocess.run(["make", "pretrain", "PRESET=smoke", f"OUT={out}",
+  proc = subprocess.run(["make", "pretrain", "PRESET=smoke", f"OUT={out}", "CKPT_EVERY=1",
                          f"PY_RUN={sys.executable}"], cwd=REPO, env=cli_env(),
                         capture_output=True, text=True, timeout=900)
   wall = time.perf_counter() - t0
   print(f"make pretrain PRESET=smoke (ant): {wall:.1f}s")
   assert_ok(proc)
   assert_pretrain_run(str(out), num_seeds=1, env_name="ant")
+  # The whole Ant training state (MJX data has zero-size arrays) checkpoints and reads back.
+  from hyperjax import checkpoint
+  latest = checkpoint.latest_state(str(out / "ckpt"))
+  assert latest is not None and latest.endswith("chunk-000002"), os.listdir(out / "ckpt")
+  assert len(checkpoint.load_tree(os.path.join(latest, "state"))) > 10
 
 
 # Bad input: exit 2, one line, nothing written ---------------------------------------------------

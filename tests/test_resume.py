@@ -90,7 +90,7 @@ def test_resume_refuses_bad_directories(tmp_path, reference, capsys):
 
 def test_newest_complete_checkpoint_wins_over_a_torn_one(tmp_path):
   import jax.numpy as jnp
-  state = {"a": jnp.arange(3.0), "b": [jnp.ones((2, 2))]}
+  state = {"a": jnp.arange(3.0), "b": [jnp.ones((2, 2))], "empty": jnp.zeros((4, 0))}   # MJX has such
   checkpoint.save_state(str(tmp_path), 1, state, dict(chunks_done=1, wall_s=1.0, metrics_bytes=5))
   os.makedirs(tmp_path / "chunk-000002.tmp")          # a write killed half-way
   (tmp_path / "chunk-000002.tmp" / "garbage").write_text("x")
@@ -98,6 +98,7 @@ def test_newest_complete_checkpoint_wins_over_a_torn_one(tmp_path):
   assert latest.endswith("chunk-000001")
   restored, progress = checkpoint.load_state(latest, state)
   np.testing.assert_array_equal(restored["b"][0], state["b"][0])
+  assert restored["empty"].shape == (4, 0)
   assert progress["chunks_done"] == 1
 
 
