@@ -141,6 +141,31 @@ def bench_ours(preset, threshold, time_cap, seeds, log, env_name="ant", steps=No
   return out
 
 
+def ours_from_run(run_dir, threshold, log):
+  """The time-to-threshold entry of a finished ``hyperjax pretrain`` run (its metrics.csv):
+  mean eval return over the run's seeds per eval point; ``wall_s`` counts from the start of
+  ``run_training`` (compile included, Python and JAX start-up not)."""
+  from hyperjax.runio import read_config, read_metrics
+  meta = read_config(run_dir)
+  by_steps = {}
+  for r in read_metrics(os.path.join(run_dir, "metrics.csv")):
+    by_steps.setdefault(int(r["env_steps"]), []).append(r)
+  curve, reached = [], None
+  for steps in sorted(by_steps):
+    rows = by_steps[steps]
+    ret = float(np.mean([float(r["eval_return"]) for r in rows]))
+    wall = max(float(r["wall_s"]) for r in rows)
+    curve.append((steps, ret, wall))
+    if reached is None and ret >= threshold:
+      reached = dict(env_steps=steps, wall_s=wall, eval_return=ret)
+  seeds = len(meta.get("seeds", [])) or 1
+  out = dict(trainer=f"hyperjax DDPG (twin critics), {seeds} seed(s) under vmap",
+             preset=meta.get("preset"), seeds=seeds, threshold=threshold, reached=reached,
+             curve=curve, wall_s=curve[-1][2] if curve else float("nan"), run=run_dir)
+  log(f"hyperjax run {run_dir}: reached {reached}; last eval {curve[-1] if curve else None}")
+  return out
+
+
 BRAX_PPO_ANT = dict(num_timesteps=50_000_000, num_evals=10, reward_scaling=10, episode_length=1000,
                     normalize_observations=True, action_repeat=1, unroll_length=5,
                     num_minibatches=32, num_updates_per_batch=4, discounting=0.97,
@@ -153,14 +178,34 @@ BRAX_SAC_ANT = dict(num_timesteps=10_000_000, num_evals=20, reward_scaling=10, e
                     max_devices_per_host=1, max_replay_size=1_048_576, min_replay_size=8192, seed=1)
 
 
+def _brax_jax_compat():
+  """Brax 0.14.2's trainers call ``jax.device_put_replicated`` / ``device_put_sharded``, which
+  jax 0.10+ removed; put back the drop-ins of JAX's pmap migration guide (a stacked copy per
+  device, which ``pmap`` takes as its mapped axis)."""
+  import jax.numpy as jnp
+  try:
+    jax.device_put_replicated
+  except AttributeError:
+    jax.device_put_replicated = lambda x, devices: jax.tree.map(
+        lambda a: jnp.stack([jnp.asarray(a)] * len(devices)), x)
+  try:
+    jax.device_put_sharded
+  except AttributeError:
+    jax.device_put_sharded = lambda xs, devices: jax.tree.map(
+        lambda *a: jnp.stack([jnp.asarray(v) for v in a]), *xs)
+
+
 def bench_brax(agent, threshold, time_cap, log, tiny=False):
-  """Brax's own PPO or SAC on our source-task env: time and steps to the threshold."""
+  """Brax's own PPO or SAC on our source-task env: time and steps to the threshold.
+  ``tiny``: a few steps on the point task (CPU tests)."""
+  _brax_jax_compat()
   from hyperjax.envs.ant import AntTask
+  from hyperjax.envs.point import PointMass
   if agent == "ppo":
-    from brax.training.agents.ppo import train as brax_train
+    from brax.training.agents.ppo.train import train as brax_train
     params = dict(BRAX_PPO_ANT)
   else:
-    from brax.training.agents.sac import train as brax_train
+    from brax.training.agents.sac.train import train as brax_train
     params = dict(BRAX_SAC_ANT)
   if tiny:
     params.update(num_timesteps=2048, num_evals=2, episode_length=20, num_envs=8, batch_size=8)
@@ -168,7 +213,16 @@ def bench_brax(agent, threshold, time_cap, log, tiny=False):
       params.update(num_minibatches=2, unroll_length=2)
     else:
       params.update(min_replay_size=64, max_replay_size=4096, grad_updates_per_step=1)
-  env = AntTask()
+  from brax.envs.base import Wrapper
+
+  class KeepMetrics(Wrapper):
+    """Brax's eval wrapper adds metrics at reset (``reward``) and needs every step to keep them."""
+
+    def step(self, state, action):
+      nstate = self.env.step(state, action)
+      return nstate.replace(metrics={**state.metrics, **nstate.metrics})
+
+  env = KeepMetrics(PointMass() if tiny else AntTask())
   t0 = time.perf_counter()
   watch = _ThresholdWatch(threshold, t0)
 
@@ -220,6 +274,37 @@ def bench_seed_scaling(preset, counts, log, env_name="ant", chunks=2):
   return rows
 
 
+def bench_determinism(preset, log, env_name="ant", steps=None):
+  """Two runs of one compiled ``train`` with the same seed and config: bitwise equal or not.
+
+  XLA_FLAGS (e.g. ``--xla_gpu_deterministic_ops=true``) are read at start-up, so compare
+  settings by running this part in separate processes."""
+  from hyperjax.commands import build_env
+  from hyperjax.config import make_config
+  from hyperjax.ddpg import make_actor_policy
+  from hyperjax.train import make_train
+  cfg = make_config(preset, env=env_name, steps=steps)
+  env = build_env(cfg)
+  policy = make_actor_policy(env.observation_size, env.action_size, cfg.actor_hidden,
+                             cfg.layer_norm)
+  train = jax.jit(make_train(cfg, env, policy).train)
+  key, hp = jax.random.PRNGKey(7), cfg.hparams()
+  t = time.perf_counter()
+  runs = [jax.device_get(train(key, hp, {})) for _ in range(2)]
+  wall = time.perf_counter() - t
+  trees = [(r[0].learner.policy, r[0].learner.critic) for r in runs]
+  leaves = list(zip(jax.tree.leaves(trees[0]), jax.tree.leaves(trees[1])))
+  equal = all(np.array_equal(a, b) for a, b in leaves)
+  max_diff = max(float(np.max(np.abs(np.asarray(a) - np.asarray(b)))) for a, b in leaves)
+  returns = [float(r[1]["final"]["eval_return"]) for r in runs]
+  out = dict(env=env_name, preset=preset, env_steps=cfg.total_steps, bitwise_equal=equal,
+             max_abs_param_diff=max_diff, final_eval_returns=returns,
+             xla_flags=os.environ.get("XLA_FLAGS", ""), wall_s=wall)
+  log(f"determinism ({env_name}, {preset}, XLA_FLAGS={out['xla_flags']!r}): bitwise equal "
+      f"{equal}, max |param diff| {max_diff:.3g}, final eval returns {returns}")
+  return out
+
+
 def write_markdown(results, path):
   info = results["info"]
   lines = [f"Card: {info['device']}; jax {info['jax']}; {info['date']}; command: `{info['command']}`", ""]
@@ -245,6 +330,12 @@ def write_markdown(results, path):
     lines += [f"| {r['seeds']} | {r['chunk_s']:.2f} | {r['ratio_to_1']:.2f} | {r['compile_s']:.1f} | "
               f"{r['peak_memory_gb'] if r['peak_memory_gb'] is None else round(r['peak_memory_gb'], 1)} |"
               for r in results["seeds"]]
+  if "determinism" in results:
+    r = results["determinism"]
+    lines += ["", f"Determinism ({r['env']}, preset {r['preset']}, {r['env_steps']:,} env steps, "
+              f"XLA_FLAGS={r['xla_flags']!r}): two runs with one seed bitwise equal: "
+              f"{r['bitwise_equal']}; max |param diff| {r['max_abs_param_diff']:.3g}; final eval "
+              f"returns {r['final_eval_returns']}"]
   with open(path, "w") as f:
     f.write("\n".join(lines) + "\n")
   return "\n".join(lines)
@@ -254,10 +345,14 @@ def main(argv=None):
   p = argparse.ArgumentParser(description="hyperjax benchmarks")
   p.add_argument("--out", default=os.path.join("runs", "bench"))
   p.add_argument("--tiny", action="store_true", help="CPU smoke version (tests)")
-  p.add_argument("--parts", default="env,train,brax,seeds", help="comma list of: env,train,brax,seeds")
+  p.add_argument("--parts", default="env,train,brax,seeds,det",
+                 help="comma list of: env,train,brax,seeds,det (determinism)")
   p.add_argument("--threshold", type=float, default=6000.0)
   p.add_argument("--time-cap", type=float, default=600.0, help="seconds per time-to-threshold run")
   p.add_argument("--preset", default="fast")
+  p.add_argument("--ours-run", default=None, metavar="RUN_DIR",
+                 help="take our time-to-threshold from this finished pretrain run (instead of "
+                      "the `train` part)")
   p.add_argument("--env-sizes", default="256,1024,4096,16384,32768")
   p.add_argument("--env-steps", type=int, default=100)
   args = p.parse_args(argv)
@@ -270,17 +365,21 @@ def main(argv=None):
   results = dict(info=info)
   parts = args.parts.split(",")
   if "env" in parts:
-    sizes = [8, 16] if args.tiny else [int(s) for s in args.env_sizes.split(",")]
+    sizes = [8] if args.tiny else [int(s) for s in args.env_sizes.split(",")]
     results["env"] = bench_envs(sizes, 5 if args.tiny else args.env_steps, log)
   env_name, preset = ("point", "smoke") if args.tiny else ("ant", args.preset)
   threshold = 100.0 if args.tiny else args.threshold
-  if "train" in parts:
+  if args.ours_run:
+    results["ours"] = ours_from_run(args.ours_run, threshold, log)
+  elif "train" in parts:
     results["ours"] = bench_ours(preset, threshold, args.time_cap, 1, log, env_name)
   if "brax" in parts:
     results["brax_ppo"] = bench_brax("ppo", threshold, args.time_cap, log, tiny=args.tiny)
     results["brax_sac"] = bench_brax("sac", threshold, args.time_cap, log, tiny=args.tiny)
   if "seeds" in parts:
     results["seeds"] = bench_seed_scaling(preset, [1, 2] if args.tiny else [1, 4, 16], log, env_name)
+  if "det" in parts:
+    results["determinism"] = bench_determinism("smoke", log, env_name)
   results["peak_memory_gb"] = peak_memory_gb()
   with open(os.path.join(args.out, "bench.json"), "w") as f:
     json.dump(results, f, indent=2, default=float)

@@ -15,17 +15,20 @@ import numpy as np
 from hyperjax import checkpoint, runio
 from hyperjax.cli import DIRECTIONS, UsageError, _config_overrides, default_preset
 from hyperjax.config import METHODS, PAPER_METHODS, TRANSFER_OVERRIDES, Config, make_config
-from hyperjax.envs import direction_label, make_env, parse_direction
+from hyperjax.envs import direction_label, make_env, parse_direction, task_label
 
+# The target env must give the LLP the observation it was trained on. Not task_set: transfer's
+# tasks are fixed directions (task_set "any").
 INHERITED_FROM_LLP = ("env", "contact_forces", "episode_length", "actor_hidden", "obs_norm",
-                      "layer_norm")
+                      "layer_norm", "observe_task")
 
 
 def build_env(cfg):
   options = {"contact_forces": cfg.contact_forces} if cfg.env == "ant" else {}
   with warnings.catch_warnings():   # brax's "not actively maintained" notice: noise on stderr
     warnings.filterwarnings("ignore", message="Brax System", category=UserWarning)
-    return make_env(cfg.env, cfg.direction, cfg.episode_length, **options)
+    return make_env(cfg.env, cfg.direction, cfg.episode_length, task_set=cfg.task_set,
+                    observe_task=cfg.observe_task, **options)
 
 
 def _keys(seeds):
@@ -59,7 +62,8 @@ def pretrain(args) -> str:
   policy = make_actor_policy(env.observation_size, env.action_size, cfg.actor_hidden,
                              cfg.layer_norm)
   hp = cfg.hparams()
-  labels = [dict(method="pretrain", direction=direction_label(cfg.direction), seed=s) for s in seeds]
+  labels = [dict(method="pretrain", direction=task_label(cfg.direction, cfg.task_set), seed=s)
+            for s in seeds]
   writer = runio.MetricsWriter(run_dir)
   print(f"[pretrain] run directory {run_dir} (preset {preset}, {cfg.env}, "
         f"{len(seeds)} seed(s), device {jax.devices()[0].device_kind})")

@@ -13,7 +13,7 @@ from typing import Any, Optional, Tuple
 import jax.numpy as jnp
 from flax import struct
 
-from hyperjax.envs import ENV_NAMES, parse_direction, task_vector
+from hyperjax.envs import ENV_NAMES, check_task_set, parse_direction, task_vector
 from hyperjax.modulation import MODULATIONS
 
 METHODS = ("hlp", "finetune", "scratch", "zeroshot", "mixture")
@@ -33,6 +33,11 @@ class Config:
                                     "direction), else +x, -x, +y, -y or degrees")
   episode_length: int = _field(1000, "time limit of an episode in env steps")
   contact_forces: bool = _field(False, "ant only: 111-dim Ant-v3 observation and contact cost")
+  task_set: str = _field("any", "pretraining tasks (direction none): any (the source task), "
+                         "directions (a direction drawn uniformly in [0, 360) degrees per env and "
+                         "episode) or axes (one of +x, -x, +y, -y per env and episode)")
+  observe_task: bool = _field(False, "append the task's direction [u_x, u_y] to the observation "
+                              "([0, 0] for the speed task); transfer inherits it from the LLP")
   # Budget and scale.
   steps: int = _field(1_000_000, "total env steps of the training envs, warm-up included")
   num_envs: int = _field(1024, "parallel training envs")
@@ -50,6 +55,10 @@ class Config:
   actor_hidden: Tuple[int, ...] = _field((256, 256), "hidden layer widths of the actor (LLP)")
   critic_hidden: Tuple[int, ...] = _field((512, 512), "hidden layer widths of each critic")
   max_grad_norm: float = _field(0.0, "clip gradients to this global norm (0: off)")
+  critic_dtype: str = _field("float32", "matmul precision of the critics: float32, or bfloat16 "
+                             "(mixed precision: bf16 products, f32 accumulation and params)")
+  update_unroll: int = _field(1, "unroll factor of the scan over one iteration's gradient "
+                              "updates (fewer device loop steps, longer compile)")
   # Traced hyperparameters (may be vmapped over).
   actor_lr: float = _field(3e-4, "Adam learning rate of the actor (LLP or HLP)", True)
   critic_lr: float = _field(3e-4, "Adam learning rate of the critics", True)
@@ -125,6 +134,7 @@ class Config:
     if self.env not in ENV_NAMES:
       raise ValueError(f"unknown env {self.env!r}: expected one of {', '.join(ENV_NAMES)}")
     parse_direction(self.direction)
+    check_task_set(self.task_set, self.direction)
     for name in ("episode_length", "steps", "num_envs", "num_eval_envs", "eval_every",
                  "buffer_size", "batch_size", "updates_per_step", "policy_delay", "n_step",
                  "lora_rank"):
@@ -160,6 +170,10 @@ class Config:
     if self.num_chunks < 1:
       raise ValueError(f"steps={self.steps} is too few for one evaluation chunk after warm-up: "
                        f"need at least {(self.warmup_iters + self.iters_per_chunk) * self.num_envs}")
+    if self.critic_dtype not in ("float32", "bfloat16"):
+      raise ValueError(f"unknown critic_dtype {self.critic_dtype!r}: expected float32 or bfloat16")
+    if self.update_unroll <= 0:
+      raise ValueError(f"update_unroll must be positive, got {self.update_unroll}")
     if self.method not in METHODS:
       raise ValueError(f"unknown method {self.method!r}: expected one of {', '.join(METHODS)}")
     if self.levels < 2:

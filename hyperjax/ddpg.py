@@ -77,6 +77,7 @@ def make_optimizer(max_grad_norm: float) -> optax.GradientTransformation:
 
 def make_losses(cfg, policy: Policy):
   """Returns ``(critic_loss_fn, actor_loss_fn)`` for this config and policy."""
+  dtype = jnp.dtype(cfg.critic_dtype)
 
   def stats_of(learner):
     return learner.obs_stats if cfg.obs_norm else None
@@ -89,9 +90,9 @@ def make_losses(cfg, policy: Policy):
                      -hp.target_noise_clip, hp.target_noise_clip)
     next_action = jnp.clip(next_action + noise, -1.0, 1.0)
     next_q = networks.critic_apply(learner.critic_target, normalize(stats, batch.next_obs),
-                                   next_action).min(axis=0)
+                                   next_action, dtype).min(axis=0)
     target = jax.lax.stop_gradient(hp.reward_scale * batch.reward + batch.discount * next_q)
-    q = networks.critic_apply(critic_params, normalize(stats, batch.obs), batch.action)
+    q = networks.critic_apply(critic_params, normalize(stats, batch.obs), batch.action, dtype)
     loss = jnp.mean(jnp.square(q - target), axis=-1).sum()
     return loss, {"critic_loss": loss, "q": q.mean(), "target_q": target.mean()}
 
@@ -99,7 +100,7 @@ def make_losses(cfg, policy: Policy):
     """Eq. 2 (LLP) / eq. 4 (HLP): minus the critics' mean value of the policy's env action."""
     stats = stats_of(learner)
     action = policy.apply(policy_params, frozen, batch.obs, stats)
-    q = networks.critic_apply(learner.critic, normalize(stats, batch.obs), action)
+    q = networks.critic_apply(learner.critic, normalize(stats, batch.obs), action, dtype)
     loss = -q.mean()
     return loss, {"actor_loss": loss}
 
@@ -125,7 +126,10 @@ def make_update(cfg, policy: Policy):
         policy_opt=tx.init(params), critic_opt=tx.init(critic_params),
         obs_stats=policy.init_obs_stats(frozen), updates=jnp.zeros((), jnp.int32))
 
-  def update(learner: LearnerState, frozen, batch: Batch, hp, key):
+  def update(learner: LearnerState, frozen, batch: Batch, hp, key, do_actor=None):
+    """``do_actor``: None decides from the update counter (``lax.cond``); True/False is a static
+    schedule (no device-side branch: the trainer uses it when updates_per_step is a multiple of
+    policy_delay, which gives the same sequence of updates)."""
     (_, critic_metrics), grads = jax.value_and_grad(critic_loss_fn, has_aux=True)(
         learner.critic, learner, frozen, batch, hp, key)
     critic, critic_opt = _sgd_step(tx, learner.critic, learner.critic_opt, grads, hp.critic_lr)
@@ -144,9 +148,11 @@ def make_update(cfg, policy: Policy):
     def skip(learner):
       return learner, jnp.zeros(()), jnp.zeros(())
 
-    if policy.trainable:
-      do_actor = (learner.updates - 1) % cfg.policy_delay == 0
-      learner, actor_loss, actor_count = jax.lax.cond(do_actor, actor_step, skip, learner)
+    if policy.trainable and do_actor is None:
+      due = (learner.updates - 1) % cfg.policy_delay == 0
+      learner, actor_loss, actor_count = jax.lax.cond(due, actor_step, skip, learner)
+    elif policy.trainable:
+      learner, actor_loss, actor_count = (actor_step if do_actor else skip)(learner)
     else:
       learner, actor_loss, actor_count = skip(learner)
       learner = learner.replace(critic_target=optax.incremental_update(

@@ -49,6 +49,15 @@ def mlp_init(key: jax.Array, in_size: int, hidden: Sequence[int], out_size: int,
   return {"hidden": layers, "out": dense_init(keys[-1], fan_in, out_size, out_scale)}
 
 
+def dense(layer: Params, x: jax.Array, dtype=jnp.float32) -> jax.Array:
+  """``x W + b``; a ``dtype`` other than float32 (bfloat16) multiplies in that precision and
+  accumulates in float32 (mixed precision: parameters, biases and layer norms stay float32)."""
+  if jnp.dtype(dtype) == jnp.float32:
+    return x @ layer["kernel"] + layer["bias"]
+  return jnp.dot(x.astype(dtype), layer["kernel"].astype(dtype),
+                 preferred_element_type=jnp.float32) + layer["bias"]
+
+
 def _activation(layer: Params):
   def act(z):
     if "ln_scale" in layer:
@@ -58,7 +67,8 @@ def _activation(layer: Params):
 
 
 def mlp_hidden(params: Params, x: jax.Array,
-               modulations: Mapping[int, tuple[Modulation, jax.Array]] | None = None) -> jax.Array:
+               modulations: Mapping[int, tuple[Modulation, jax.Array]] | None = None,
+               dtype=jnp.float32) -> jax.Array:
   """The last hidden representation; ``modulations[i] = (variant, theta)`` changes layer ``i``."""
   modulations = modulations or {}
   for i, layer in enumerate(params["hidden"]):
@@ -68,13 +78,13 @@ def mlp_hidden(params: Params, x: jax.Array,
       fan_in, fan_out = layer["kernel"].shape
       x = variant(x, layer["kernel"], layer["bias"], act, theta, fan_in, fan_out)
     else:
-      x = act(x @ layer["kernel"] + layer["bias"])
+      x = act(dense(layer, x, dtype))
   return x
 
 
-def mlp_apply(params: Params, x: jax.Array, modulations=None) -> jax.Array:
-  h = mlp_hidden(params, x, modulations)
-  return h @ params["out"]["kernel"] + params["out"]["bias"]
+def mlp_apply(params: Params, x: jax.Array, modulations=None, dtype=jnp.float32) -> jax.Array:
+  h = mlp_hidden(params, x, modulations, dtype)
+  return dense(params["out"], h, dtype)
 
 
 def hidden_sizes(params: Params) -> list[tuple[int, int]]:
@@ -102,10 +112,11 @@ def critic_init(key, obs_size: int, action_size: int, hidden: Sequence[int],
   return jax.vmap(lambda k: mlp_init(k, obs_size + action_size, hidden, 1, use_layer_norm))(keys)
 
 
-def critic_apply(params: Params, obs: jax.Array, action: jax.Array) -> jax.Array:
-  """Q_j(s, a) for every critic j: shape ``(num_critics, ...)``."""
+def critic_apply(params: Params, obs: jax.Array, action: jax.Array,
+                 dtype=jnp.float32) -> jax.Array:
+  """Q_j(s, a) for every critic j: shape ``(num_critics, ...)``; ``dtype``: see ``dense``."""
   x = jnp.concatenate([obs, action], axis=-1)
-  return jax.vmap(lambda p: mlp_apply(p, x)[..., 0])(params)
+  return jax.vmap(lambda p: mlp_apply(p, x, dtype=dtype)[..., 0])(params)
 
 
 # Hypernetwork HLP --------------------------------------------------------------------------------

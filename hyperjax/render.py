@@ -100,7 +100,8 @@ def make_rollout(env, policy, steps: int):
   """
   if steps <= 0:
     raise ValueError(f"--steps must be positive, got {steps}")
-  base = env.unwrapped
+  from hyperjax.envs import episode_env
+  base = episode_env(env)   # the task observed as in training, if it was
 
   def rollout_fn(params, frozen, obs_stats, task, key):
     state = base.reset(key, task)
@@ -181,7 +182,7 @@ def load_run_policy(run_dir: str, method: str | None = None, direction=None,
     seeds = meta.get("seeds") or [cfg.seed + i for i in range(len(jax.tree.leaves(frozen_all)[0]))]
     i = _seed_index(seed_index, seeds)
     label = direction_label(cfg.direction if direction is None else direction)
-    cfg = dataclasses.replace(cfg, direction=None if label == "any" else label)
+    cfg = dataclasses.replace(cfg, direction=None if label == "any" else label, task_set="any")
     env = build_env(cfg)
     policy = make_actor_policy(env.observation_size, env.action_size, cfg.actor_hidden,
                                cfg.layer_norm)

@@ -60,13 +60,54 @@ def _tree_finite(tree) -> jax.Array:
   return jnp.all(jnp.stack(leaves)) if leaves else jnp.ones((), bool)
 
 
-def make_train(cfg: Config, env, policy: Policy) -> Trainer:
-  """Closes over the static config, the (single, unbatched) env and the policy."""
+def make_learn(cfg: Config, policy: Policy, buffer, update, static_delay: bool = True):
+  """``learn(learner, buffer_state, frozen, hp, key) -> (learner, metrics)``: the
+  ``updates_per_step`` gradient updates of one iteration, each on its own sampled batch.
+
+  With ``static_delay`` and ``updates_per_step`` a multiple of ``policy_delay`` the actor's turns
+  are fixed in the program (a scan over groups of ``policy_delay`` updates, the actor stepping
+  after the first of each group) instead of a ``lax.cond`` on the update counter: the same
+  sequence of updates, with no device-side branch (on a GPU, each ``cond`` and each loop step
+  waits for the host). Metrics are stacked over the updates.
+  """
+  steps, delay = cfg.updates_per_step, cfg.policy_delay
+  static = static_delay and policy.trainable and steps % delay == 0
+
+  def one_update(learner, buffer_state, frozen, hp, key, do_actor=None):
+    key_sample, key_loss = jax.random.split(key)
+    batch = buffer.sample(buffer_state, key_sample, hp.gamma)
+    return update(learner, frozen, batch, hp, key_loss, do_actor)
+
+  def learn(learner, buffer_state, frozen, hp, key):
+    keys = jax.random.split(key, steps)
+    if not static:
+      return jax.lax.scan(lambda l, k: one_update(l, buffer_state, frozen, hp, k), learner, keys,
+                          unroll=min(cfg.update_unroll, steps))
+
+    def group(learner, group_keys):
+      out = []
+      for j in range(delay):
+        learner, m = one_update(learner, buffer_state, frozen, hp, group_keys[j], j == 0)
+        out.append(m)
+      return learner, jax.tree.map(lambda *xs: jnp.stack(xs), *out)
+
+    learner, metrics = jax.lax.scan(group, learner, keys.reshape((steps // delay, delay) +
+                                                                 keys.shape[1:]),
+                                    unroll=min(cfg.update_unroll, steps // delay))
+    return learner, jax.tree.map(lambda x: x.reshape((steps,) + x.shape[2:]), metrics)
+
+  return learn
+
+
+def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True) -> Trainer:
+  """Closes over the static config, the (single, unbatched) env and the policy.
+  ``static_delay``: see ``make_learn`` (False keeps the ``lax.cond`` schedule; for benchmarks)."""
   num_envs, num_eval = cfg.num_envs, cfg.num_eval_envs
   obs_size, action_size = env.observation_size, env.action_size
   buffer = make_buffer(cfg.buffer_size, num_envs, obs_size, action_size, cfg.batch_size,
                        cfg.n_step)
   init_learner, update = make_update(cfg, policy)
+  learn = make_learn(cfg, policy, buffer, update, static_delay)
   reset_fn = jax.vmap(env.reset, in_axes=(0, None))
   step_fn = jax.vmap(env.step)
   stats_of = (lambda learner: learner.obs_stats) if cfg.obs_norm else (lambda learner: None)
@@ -114,6 +155,8 @@ def make_train(cfg: Config, env, policy: Policy) -> Trainer:
       return current.at[num_envs:].set(first[num_envs:])
     pipeline_state = jax.tree.map(back, info["first_pipeline_state"], env_state.pipeline_state)
     info = dict(info, steps=info["steps"].at[num_envs:].set(0))
+    if "first_task" in info:   # tasks drawn per episode (envs.multitask): back to the first too
+      info["task"] = back(info["first_task"], info["task"])
     return env_state.replace(pipeline_state=pipeline_state,
                              obs=back(info["first_obs"], env_state.obs), info=info)
 
@@ -151,13 +194,7 @@ def make_train(cfg: Config, env, policy: Policy) -> Trainer:
                  length=acc["length"] + alive,
                  alive=alive * (1.0 - next_env_state.done[num_envs:]))
 
-      def one_update(learner, key):
-        key_sample, key_loss = jax.random.split(key)
-        batch = buffer.sample(state.buffer, key_sample, hp.gamma)
-        return update(learner, frozen, batch, hp, key_loss)
-
-      learner, metrics = jax.lax.scan(one_update, state.learner,
-                                      jax.random.split(key_updates, cfg.updates_per_step))
+      learner, metrics = learn(state.learner, state.buffer, frozen, hp, key_updates)
       state = state.replace(learner=learner)
       sums = dict(critic_loss=sums["critic_loss"] + metrics["critic_loss"].sum(),
                   q=sums["q"] + metrics["q"].sum(),

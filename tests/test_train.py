@@ -127,6 +127,37 @@ def test_same_seed_and_config_are_bitwise_identical():
     np.testing.assert_array_equal(x, y)
 
 
+@pytest.mark.parametrize("unroll", [1, 2])
+def test_static_actor_schedule_matches_the_cond_schedule(unroll):
+  # 4 updates per step, actor every 2nd: the static schedule (no lax.cond) must run the same
+  # sequence of updates as the counter-driven cond, unrolled or not.
+  cfg, env, policy = _setup(steps=6_400, updates_per_step=4, policy_delay=2,
+                            update_unroll=unroll)
+  hp, key = cfg.hparams(), jax.random.PRNGKey(5)
+  static = jax.jit(make_train(cfg, env, policy, static_delay=True).train)(key, hp, {})
+  cond = jax.jit(make_train(cfg, env, policy, static_delay=False).train)(key, hp, {})
+  chex.assert_trees_all_close(static[0].learner.policy, cond[0].learner.policy, atol=ATOL)
+  chex.assert_trees_all_close(static[0].learner.critic, cond[0].learner.critic, atol=ATOL)
+  assert int(static[0].learner.updates) == int(cond[0].learner.updates)
+  np.testing.assert_allclose(static[1]["final"]["eval_return"], cond[1]["final"]["eval_return"],
+                             rtol=RTOL)
+  # Half of the updates step the actor, in both.
+  for _, metrics in (static, cond):
+    assert float(metrics["chunks"]["actor_loss"][0]) != 0.0
+
+
+def test_bf16_critics_are_close_to_float32_but_not_equal():
+  from hyperjax import networks
+  key = jax.random.PRNGKey(0)
+  params = networks.critic_init(key, 6, 2, (64, 64), True)
+  obs, act = jax.random.normal(key, (32, 6)), jnp.tanh(jax.random.normal(key, (32, 2)))
+  q32 = networks.critic_apply(params, obs, act)
+  q16 = networks.critic_apply(params, obs, act, jnp.bfloat16)
+  assert q16.dtype == jnp.float32 and q16.shape == (2, 32)
+  np.testing.assert_allclose(q16, q32, atol=0.05 * float(jnp.abs(q32).max()))
+  assert not np.array_equal(q16, q32)
+
+
 def test_sweep_script_ranks_grid_points(tmp_path):
   import importlib.util, os
   path = os.path.join(os.path.dirname(__file__), "..", "experiments", "sweep.py")

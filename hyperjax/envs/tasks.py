@@ -4,6 +4,9 @@ A task is a float32 vector ``[w_speed, u_x, u_y]`` and the reward's task term is
 ``w_speed * ||v_xy|| + u . v_xy``. The source task is ``[1, 0, 0]`` (planar speed in any
 direction); the target task for direction ``u`` is ``[0, u_x, u_y]``. Because the task is an
 array in the env state, one compiled step serves every direction and directions can be vmapped.
+
+Pretraining may also draw its task per env and episode from a task set (``TASK_SETS``, see
+``draw_task`` and ``hyperjax.envs.multitask``).
 """
 
 from __future__ import annotations
@@ -11,6 +14,7 @@ from __future__ import annotations
 import math
 from typing import Union
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -19,6 +23,11 @@ Direction = Union[None, str, int, float]
 NAMED_DIRECTIONS = {"+x": 0.0, "-x": 180.0, "+y": 90.0, "-y": 270.0}
 VALID_FORMS = "'+x', '-x', '+y', '-y', or an angle in degrees such as 30 or '-135'"
 SOURCE_TASK = np.array([1.0, 0.0, 0.0], np.float32)
+# "any": the source task only; "directions": [0, cos a, sin a] with a ~ U[0, 360) degrees;
+# "axes": one of +x, -x, +y, -y, uniformly.
+TASK_SETS = ("any", "directions", "axes")
+AXIS_TASKS = np.array([[0.0, 1.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0]],
+                      np.float32)
 
 
 def parse_direction(direction: Direction) -> float | None:
@@ -57,6 +66,38 @@ def direction_label(direction: Direction) -> str:
     if math.isclose(angle % 360.0, a):
       return name
   return f"{angle:g}"
+
+
+def task_label(direction: Direction, task_set: str = "any") -> str:
+  """The task's name in metrics: the direction's label, or the task set's name (direction None)."""
+  if direction is None and task_set != "any":
+    return task_set
+  return direction_label(direction)
+
+
+def check_task_set(task_set: str, direction: Direction = None) -> None:
+  """Raises ValueError (one line) for an unknown task set, or one given with a fixed direction."""
+  if task_set not in TASK_SETS:
+    raise ValueError(f"unknown task_set {task_set!r}: expected one of {', '.join(TASK_SETS)}")
+  if task_set != "any" and parse_direction(direction) is not None:
+    raise ValueError(f"task_set {task_set!r} draws the pretraining tasks, but direction "
+                     f"{direction!r} fixes one: use task_set 'any' with a direction")
+
+
+def draw_task(task_set: str, key: jax.Array) -> jnp.ndarray:
+  """One task vector drawn from ``task_set`` (jittable; ``task_set`` is static).
+
+  "any" gives the source task; "directions" ``[0, cos a, sin a]`` with ``a ~ U[0, 2 pi)``; "axes"
+  one of the four rows of ``AXIS_TASKS`` (exact zeros off the axis), uniformly.
+  """
+  if task_set == "any":
+    return jnp.asarray(SOURCE_TASK)
+  if task_set == "directions":
+    angle = jax.random.uniform(key, (), jnp.float32, 0.0, 2.0 * math.pi)
+    return jnp.stack([jnp.zeros((), jnp.float32), jnp.cos(angle), jnp.sin(angle)])
+  if task_set == "axes":
+    return jnp.asarray(AXIS_TASKS)[jax.random.randint(key, (), 0, len(AXIS_TASKS))]
+  raise ValueError(f"unknown task_set {task_set!r}: expected one of {', '.join(TASK_SETS)}")
 
 
 def task_vector(direction: Direction) -> np.ndarray:
