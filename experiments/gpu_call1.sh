@@ -9,7 +9,7 @@ OUT=${OUT:-runs/gpu-out}; mkdir -p "$OUT"
 if [ "${TINY:-0}" = 1 ]; then
   PRE="--preset smoke --env point"; PROF="--tiny"; BENCH="--tiny"; CAP=${CAP:-20}
 else
-  PRE="--preset fast"; PROF="--iters 50"; BENCH=""; CAP=${CAP:-130}
+  PRE="--preset fast"; PROF="--iters 30"; BENCH=""; CAP=${CAP:-120}
 fi
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader 2>/dev/null || true
 date -u +%FT%TZ
