@@ -245,15 +245,19 @@ def bench_brax(agent, threshold, time_cap, log, tiny=False):
               curve=watch.curve, wall_s=time.perf_counter() - t0)
 
 
-def bench_seed_scaling(preset, counts, log, env_name="ant", chunks=2):
-  """Wall-clock of ``chunks`` training chunks (compile excluded) for S seeds under vmap."""
+def bench_seed_scaling(preset, counts, log, env_name="ant", chunks=3):
+  """Wall-clock per training chunk (compile excluded; the mean of the chunks after the first)
+  for S seeds under vmap."""
   from hyperjax.commands import build_env
   from hyperjax.config import make_config
   from hyperjax.ddpg import make_actor_policy
   from hyperjax.runner import run_training, stack_hparams
+  # Short episodes (100 steps) make a chunk 100 iterations: the per-iteration cost is what scales.
   base = make_config(preset, env=env_name)
+  short = dict(episode_length=100, eval_every=100 * base.num_envs) if env_name == "ant" else {}
+  base = make_config(preset, env=env_name, **short)
   steps = (base.warmup_iters + chunks * base.iters_per_chunk) * base.num_envs
-  cfg = make_config(preset, env=env_name, steps=steps)
+  cfg = make_config(preset, env=env_name, steps=steps, **short)
   env = build_env(cfg)
   policy = make_actor_policy(env.observation_size, env.action_size, cfg.actor_hidden,
                              cfg.layer_norm)
@@ -355,6 +359,7 @@ def main(argv=None):
                       "the `train` part)")
   p.add_argument("--env-sizes", default="256,1024,4096,16384,32768")
   p.add_argument("--env-steps", type=int, default=100)
+  p.add_argument("--seed-counts", default="1,4,8,16", help="seed counts of the seed-scaling part")
   args = p.parse_args(argv)
   os.makedirs(args.out, exist_ok=True)
   log = lambda s: (print(s), sys.stdout.flush())
@@ -364,25 +369,38 @@ def main(argv=None):
   log(f"bench on {info['device']} (jax {info['jax']}, {info['date']})")
   results = dict(info=info)
   parts = args.parts.split(",")
+
+  def save():   # after every part, so that a run cut short keeps what it measured
+    results["peak_memory_gb"] = peak_memory_gb()
+    with open(os.path.join(args.out, "bench.json"), "w") as f:
+      json.dump(results, f, indent=2, default=float)
+    write_markdown(results, os.path.join(args.out, "bench.md"))
+
   if "env" in parts:
     sizes = [8] if args.tiny else [int(s) for s in args.env_sizes.split(",")]
     results["env"] = bench_envs(sizes, 5 if args.tiny else args.env_steps, log)
+    save()
   env_name, preset = ("point", "smoke") if args.tiny else ("ant", args.preset)
   threshold = 100.0 if args.tiny else args.threshold
-  if args.ours_run:
-    results["ours"] = ours_from_run(args.ours_run, threshold, log)
-  elif "train" in parts:
-    results["ours"] = bench_ours(preset, threshold, args.time_cap, 1, log, env_name)
-  if "brax" in parts:
-    results["brax_ppo"] = bench_brax("ppo", threshold, args.time_cap, log, tiny=args.tiny)
-    results["brax_sac"] = bench_brax("sac", threshold, args.time_cap, log, tiny=args.tiny)
-  if "seeds" in parts:
-    results["seeds"] = bench_seed_scaling(preset, [1, 2] if args.tiny else [1, 4, 16], log, env_name)
   if "det" in parts:
     results["determinism"] = bench_determinism("smoke", log, env_name)
-  results["peak_memory_gb"] = peak_memory_gb()
-  with open(os.path.join(args.out, "bench.json"), "w") as f:
-    json.dump(results, f, indent=2, default=float)
+    save()
+  if args.ours_run:
+    results["ours"] = ours_from_run(args.ours_run, threshold, log)
+    save()
+  elif "train" in parts:
+    results["ours"] = bench_ours(preset, threshold, args.time_cap, 1, log, env_name)
+    save()
+  if "brax" in parts:
+    results["brax_ppo"] = bench_brax("ppo", threshold, args.time_cap, log, tiny=args.tiny)
+    save()
+    results["brax_sac"] = bench_brax("sac", threshold, args.time_cap, log, tiny=args.tiny)
+    save()
+  if "seeds" in parts:
+    results["seeds"] = bench_seed_scaling(
+        preset, [1, 2] if args.tiny else [int(c) for c in args.seed_counts.split(",")], log,
+        env_name)
+  save()
   table = write_markdown(results, os.path.join(args.out, "bench.md"))
   log(f"wrote {args.out}/bench.json and {args.out}/bench.md")
   log(table)

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # GPU call 1 of a session: profile the learner's update, pretrain the LLPs (PRESET=fast, 2 seeds
-# under vmap: our time-to-threshold, and the LLPs for transfer), Brax's own PPO and SAC on the
-# same env and card, determinism of two same-seed runs. Logs and small results under $OUT.
+# under vmap: our time-to-threshold, and the LLPs for transfer), determinism of two same-seed
+# runs, then Brax's own PPO and SAC on the same env and card. Logs go to stdout; results to $OUT.
 # TINY=1: the same steps at CPU scale (point env, smoke preset) to check the script.
 set -u
 export PYTHONWARNINGS=ignore PYTHONUNBUFFERED=1
@@ -13,12 +13,13 @@ else
 fi
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader 2>/dev/null || true
 date -u +%FT%TZ
-timeout 150 python experiments/profile_update.py $PROF --out "$OUT" 2>&1 | tee "$OUT/profile.log"
+timeout 150 python experiments/profile_update.py $PROF --out "$OUT"
 FLAGS=$(python experiments/profile_update.py --pick "$OUT/profile_update.json" 2>/dev/null | tail -1)
-echo "update flags picked from the profile: '${FLAGS}'" | tee -a "$OUT/profile.log"
+echo "update flags picked from the profile: '${FLAGS}'"
 timeout $((CAP + 90)) python -m hyperjax pretrain $PRE --seeds 2 $FLAGS --out runs/pre --force \
-  --time-limit "$CAP" --ckpt-every 0 2>&1 | tee "$OUT/pretrain.log"
+  --time-limit "$CAP" --ckpt-every 0
 tar czf "$OUT/pre.tgz" runs/pre/config.json runs/pre/metrics.csv runs/pre/llp
-timeout $((2 * CAP + 150)) python experiments/bench.py $BENCH --parts brax,det --time-cap "$CAP" \
-  --ours-run runs/pre --out "$OUT/bench" 2>&1 | tee "$OUT/bench.log"
+timeout 120 python experiments/bench.py $BENCH --parts det --out "$OUT/bench-det"
+timeout $((2 * CAP + 150)) python experiments/bench.py $BENCH --parts brax --time-cap "$CAP" \
+  --ours-run runs/pre --out "$OUT/bench"
 date -u +%FT%TZ

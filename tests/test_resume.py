@@ -2,6 +2,7 @@
 (bitwise on the CPU), safe checkpoint writes, torn metrics rows, and the non-finite guard."""
 
 import csv
+import json
 import os
 import signal
 import subprocess
@@ -42,8 +43,9 @@ def reference(tmp_path_factory):
   return cwd / "ref"
 
 
-def _kill_when(cwd, name, ready):
-  proc = subprocess.Popen([sys.executable, "-m", "hyperjax", *ARGS, "--out", name], cwd=cwd,
+def _kill_when(cwd, name, ready, args=ARGS):
+  """Starts ``hyperjax *args --out name`` in ``cwd`` and SIGKILLs it once ``ready(run_dir)``."""
+  proc = subprocess.Popen([sys.executable, "-m", "hyperjax", *args, "--out", name], cwd=cwd,
                           env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
   deadline = time.time() + 300
   while time.time() < deadline and proc.poll() is None and not ready(cwd / name):
@@ -77,6 +79,62 @@ def test_kill_and_resume_matches_uninterrupted_run(reference, tmp_path, moment):
   import jax
   for a, b in zip(jax.tree.leaves(ref), jax.tree.leaves(got)):
     np.testing.assert_array_equal(a, b)
+
+
+# Transfer: two methods, each 3 chunks (the smoke preset's 12.8k steps) of 2 runs (+x, -y), a
+# checkpoint after every chunk; the LLP is a 1-chunk smoke pretrain.
+TRANSFER_ARGS = ["transfer", "--preset", "smoke", "--dir", "+x,-y", "--method", "hlp,finetune",
+                 "--seeds", "1", "--ckpt-every", "1", "--quiet"]
+TRANSFER_METHODS = ("hlp", "finetune")
+
+
+@pytest.fixture(scope="module")
+def small_llp(tmp_path_factory):
+  cwd = tmp_path_factory.mktemp("llp")
+  out = _cli(["pretrain", "--preset", "smoke", "--env", "point", "--steps", "6400",
+              "--ckpt-every", "0", "--quiet", "--out", "llp"], cwd)
+  assert out.returncode == 0, out.stderr
+  return cwd / "llp"
+
+
+@pytest.fixture(scope="module")
+def transfer_reference(small_llp, tmp_path_factory):
+  cwd = tmp_path_factory.mktemp("transfer_ref")
+  out = _cli(TRANSFER_ARGS + ["--llp", str(small_llp), "--out", "ref"], cwd)
+  assert out.returncode == 0, out.stderr
+  ref = cwd / "ref"
+  assert sorted(json.loads((ref / "methods_done.json").read_text())) == sorted(TRANSFER_METHODS)
+  return ref
+
+
+def _assert_same_saved_params(ref, run):
+  """Every method's saved policy params and observation statistics are bitwise equal."""
+  import jax
+  for method in TRANSFER_METHODS:
+    for name in (method, f"{method}-obs_stats"):
+      want, got = checkpoint.load_tree(str(ref / name)), checkpoint.load_tree(str(run / name))
+      assert jax.tree.structure(want) == jax.tree.structure(got), name
+      for a, b in zip(jax.tree.leaves(want), jax.tree.leaves(got)):
+        np.testing.assert_array_equal(a, b, err_msg=name)
+
+
+def test_transfer_kill_in_second_method_and_resume_matches_uninterrupted_run(
+    small_llp, transfer_reference, tmp_path):
+  ready = lambda run: checkpoint.latest_state(str(run / "ckpt" / "finetune")) is not None
+  _kill_when(tmp_path, "run", ready, TRANSFER_ARGS + ["--llp", str(small_llp)])
+  run = tmp_path / "run"
+  # Killed inside the second method: the first is done and saved, the second is not.
+  assert list(json.loads((run / "methods_done.json").read_text())) == ["hlp"]
+  assert (run / "hlp").is_dir() and not (run / "finetune").exists()
+  runio.read_metrics(str(run / "metrics.csv"))
+  out = _cli(["transfer", "--resume", str(run), "--quiet"], tmp_path)
+  assert out.returncode == 0, out.stderr
+  rows = _rows_without_wall(run)
+  assert rows == _rows_without_wall(transfer_reference)
+  # 2 runs x (3 chunks + the final evaluation) per method, nothing repeated or missing.
+  assert [r["method"] for r in rows] == ["hlp"] * 8 + ["finetune"] * 8
+  assert sorted(json.loads((run / "methods_done.json").read_text())) == sorted(TRANSFER_METHODS)
+  _assert_same_saved_params(transfer_reference, run)
 
 
 def test_resume_refuses_bad_directories(tmp_path, reference, capsys):
