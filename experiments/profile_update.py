@@ -109,7 +109,6 @@ def pick_flags(path: str, margin: float = 0.9) -> str:
 
 
 def main(argv=None):
-  from hyperjax.config import make_config
   p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
   p.add_argument("--out", default=os.path.join("runs", "profile"))
   p.add_argument("--preset", default="fast")
@@ -120,9 +119,15 @@ def main(argv=None):
   p.add_argument("--pick", default=None, metavar="JSON",
                  help="print the CLI flags of the fastest same-learning variant in JSON and exit")
   args = p.parse_args(argv)
-  if args.pick:
-    print(pick_flags(args.pick))
+  if args.pick:   # before importing hyperjax: its import chatter must not reach stdout
+    try:
+      flags = pick_flags(args.pick)
+    except (OSError, ValueError, KeyError) as e:   # no or partial profile: no flags
+      print(f"profile_update --pick: {args.pick}: {e}; no flags", file=sys.stderr)
+      flags = ""
+    print(flags)
     return 0
+  from hyperjax.config import make_config
   os.makedirs(args.out, exist_ok=True)
   preset, iters = ("smoke", 3) if args.tiny else (args.preset, args.iters)
   names = list(VARIANTS)[:2] if args.tiny else list(VARIANTS)
@@ -141,9 +146,13 @@ def main(argv=None):
     rows.append(r)
     print(f"  {name:40s} {r['ms_per_iter']:8.3f} ms/iter {r['ms_per_update']:7.3f} ms/update "
           f"{r['samples_per_us']:7.2f} samples/us  compile {r['compile_s']:.1f}s", flush=True)
-  with open(os.path.join(args.out, "profile_update.json"), "w") as f:
-    json.dump(dict(device=device, jax=jax.__version__, preset=preset, iters=iters, rows=rows), f,
-              indent=2)
+    # Rewritten after every variant (atomically), so a run cut off by a time limit keeps the rows
+    # it measured: on a GPU each variant compiles for 15-45 s.
+    path = os.path.join(args.out, "profile_update.json")
+    with open(path + ".tmp", "w") as f:
+      json.dump(dict(device=device, jax=jax.__version__, preset=preset, iters=iters, rows=rows),
+                f, indent=2)
+    os.replace(path + ".tmp", path)
   print("| variant | ms / iteration | ms / update | sampled transitions / us | compile (s) |")
   print("|---|---:|---:|---:|---:|")
   for r in rows:

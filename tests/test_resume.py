@@ -4,6 +4,7 @@
 import csv
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -81,18 +82,22 @@ def test_kill_and_resume_matches_uninterrupted_run(reference, tmp_path, moment):
     np.testing.assert_array_equal(a, b)
 
 
-# Transfer: two methods, each 3 chunks (the smoke preset's 12.8k steps) of 2 runs (+x, -y), a
-# checkpoint after every chunk; the LLP is a 1-chunk smoke pretrain.
-TRANSFER_ARGS = ["transfer", "--preset", "smoke", "--dir", "+x,-y", "--method", "hlp,finetune",
-                 "--seeds", "1", "--ckpt-every", "1", "--quiet"]
+# Transfer on the point env from a 1-chunk smoke LLP, shrunk for speed (20-step episodes, 8 envs,
+# 20 iterations a chunk): two methods of 4 chunks each, on 2 runs (+x, -y), checkpointing after
+# every chunk.
+SMALL = ["--preset", "smoke", "--env", "point", "--num-envs", "8", "--eval-every", "160",
+         "--warmup-steps", "160", "--num-eval-envs", "4", "--buffer-size", "4096",
+         "--batch-size", "32"]
+TRANSFER_ARGS = ["transfer", *SMALL, "--steps", "800", "--dir", "+x,-y",
+                 "--method", "hlp,finetune", "--seeds", "1", "--ckpt-every", "1", "--quiet"]
 TRANSFER_METHODS = ("hlp", "finetune")
 
 
 @pytest.fixture(scope="module")
 def small_llp(tmp_path_factory):
   cwd = tmp_path_factory.mktemp("llp")
-  out = _cli(["pretrain", "--preset", "smoke", "--env", "point", "--steps", "6400",
-              "--ckpt-every", "0", "--quiet", "--out", "llp"], cwd)
+  out = _cli(["pretrain", *SMALL, "--episode-length", "20", "--steps", "320", "--ckpt-every", "0",
+              "--quiet", "--out", "llp"], cwd)
   assert out.returncode == 0, out.stderr
   return cwd / "llp"
 
@@ -131,9 +136,25 @@ def test_transfer_kill_in_second_method_and_resume_matches_uninterrupted_run(
   assert out.returncode == 0, out.stderr
   rows = _rows_without_wall(run)
   assert rows == _rows_without_wall(transfer_reference)
-  # 2 runs x (3 chunks + the final evaluation) per method, nothing repeated or missing.
-  assert [r["method"] for r in rows] == ["hlp"] * 8 + ["finetune"] * 8
+  # 2 runs x (4 chunks + the final evaluation) per method, nothing repeated or missing.
+  assert [r["method"] for r in rows] == ["hlp"] * 10 + ["finetune"] * 10
   assert sorted(json.loads((run / "methods_done.json").read_text())) == sorted(TRANSFER_METHODS)
+  _assert_same_saved_params(transfer_reference, run)
+
+
+def test_transfer_resume_after_kill_between_saving_params_and_marking_done(transfer_reference,
+                                                                           tmp_path):
+  # The moments between checkpoint.save_tree(RUN_DIR/finetune) and the methods_done.json update
+  # are too short to hit with a real kill; make the directory that a kill there (here: before
+  # finetune-obs_stats/ is written) leaves.
+  run = tmp_path / "run"
+  shutil.copytree(transfer_reference, run)
+  done = json.loads((run / "methods_done.json").read_text())
+  (run / "methods_done.json").write_text(json.dumps({"hlp": done["hlp"]}))
+  shutil.rmtree(run / "finetune-obs_stats")
+  out = _cli(["transfer", "--resume", str(run), "--quiet"], tmp_path)
+  assert out.returncode == 0, out.stderr
+  assert _rows_without_wall(run) == _rows_without_wall(transfer_reference)
   _assert_same_saved_params(transfer_reference, run)
 
 

@@ -1,0 +1,124 @@
+"""``experiments/bench.py --tiny`` and ``experiments/profile_update.py --tiny`` end to end on the
+CPU: what they write (no timing is asserted), and the flag choice of ``profile_update --pick``."""
+
+import importlib.util
+import json
+import math
+import os
+import subprocess
+import sys
+
+import pytest
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+TRAINER_HEADER = "| trainer | time to threshold (s, compile incl.) | env steps | best eval return |"
+
+
+def _run(script, *args, timeout=600):
+  env = dict(os.environ, JAX_PLATFORMS="cpu", PYTHONWARNINGS="ignore")
+  return subprocess.run([sys.executable, os.path.join("experiments", script), *args], cwd=REPO,
+                        env=env, capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.fixture(scope="module")
+def bench(tmp_path_factory):
+  """One tiny bench of every part but `env` (Brax's MJX Ant; not a CPU test): its JSON and table."""
+  out = tmp_path_factory.mktemp("bench")
+  proc = _run("bench.py", "--tiny", "--parts", "train,brax,seeds,det", "--out", str(out))
+  assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+  results = json.loads((out / "bench.json").read_text())
+  return results, (out / "bench.md").read_text()
+
+
+def test_bench_tiny_writes_every_requested_part(bench):
+  results, _ = bench
+  for key in ("ours", "brax_ppo", "brax_sac", "seeds", "determinism"):
+    assert key in results, key
+  assert "env" not in results   # not requested
+  assert results["info"]["backend"] == "cpu"
+
+
+def test_bench_time_to_threshold_entries_are_consistent(bench):
+  results, table = bench
+  for key, trainer in (("ours", "hyperjax DDPG (twin critics)"), ("brax_ppo", "brax ppo"),
+                       ("brax_sac", "brax sac")):
+    r = results[key]
+    assert r["trainer"] == trainer
+    steps = [c[0] for c in r["curve"]]
+    assert steps and steps == sorted(steps), (key, steps)
+    if r["reached"] is not None:   # reached means at or above the threshold
+      assert r["reached"]["eval_return"] >= r["threshold"]
+      assert r["reached"]["env_steps"] in steps
+    assert f"| {trainer} |" in table
+  # Brax's trainers ran to the end: the evaluation before training and the one after it.
+  assert len(results["brax_ppo"]["curve"]) == 2 and len(results["brax_sac"]["curve"]) == 2
+  assert TRAINER_HEADER in table
+
+
+def test_bench_seed_scaling_is_relative_to_one_seed(bench):
+  results, table = bench
+  rows = results["seeds"]
+  assert [r["seeds"] for r in rows] == [1, 2]
+  assert rows[0]["ratio_to_1"] == 1.0
+  for r in rows:
+    assert r["chunk_s"] > 0 and math.isfinite(r["chunk_s"])
+    assert r["ratio_to_1"] == pytest.approx(r["chunk_s"] / rows[0]["chunk_s"])
+  assert "| seeds | s per chunk | ratio to 1 seed |" in table
+
+
+def test_bench_determinism_is_bitwise_on_the_cpu(bench):
+  results, table = bench
+  det = results["determinism"]
+  assert det["bitwise_equal"] is True
+  assert det["max_abs_param_diff"] == 0.0
+  first, second = det["final_eval_returns"]
+  assert first == second
+  assert "bitwise equal: True" in table
+
+
+def test_profile_update_tiny_and_pick(tmp_path):
+  proc = _run("profile_update.py", "--tiny", "--out", str(tmp_path))
+  assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+  data = json.loads((tmp_path / "profile_update.json").read_text())
+  rows = data["rows"]
+  assert len(rows) == 2 and data["preset"] == "smoke"
+  for r in rows:
+    assert r["ms_per_iter"] > 0 and r["finite"] is True
+    assert r["ms_per_update"] == pytest.approx(r["ms_per_iter"] / r["updates_per_step"])
+  pick = _run("profile_update.py", "--pick", str(tmp_path / "profile_update.json"), timeout=120)
+  assert pick.returncode == 0, pick.stderr
+  # The tiny profile holds one same-learning variant, the baseline itself: no flags to add, and
+  # nothing else on stdout (experiments/gpu_call1.sh splices it into a command line).
+  assert pick.stdout == "\n"
+  # A profile cut off before it wrote anything: no flags, a note on stderr, not a traceback.
+  missing = _run("profile_update.py", "--pick", str(tmp_path / "none.json"), timeout=120)
+  assert missing.returncode == 0 and missing.stdout == "\n"
+  assert "no flags" in missing.stderr and "Traceback" not in missing.stderr
+
+
+def _profile_module():
+  spec = importlib.util.spec_from_file_location(
+      "profile_update", os.path.join(REPO, "experiments", "profile_update.py"))
+  module = importlib.util.module_from_spec(spec)
+  spec.loader.exec_module(module)
+  return module
+
+
+def test_pick_flags_takes_the_fastest_same_learning_variant_only_past_the_margin(tmp_path):
+  profile = _profile_module()
+  base, unroll, bf16_unroll = profile.SAME_LEARNING[0], "static, unroll 4", "static, bf16, unroll 4"
+  other = "static, 2 updates x batch 32768"   # learns differently: never picked
+
+  def pick(times):
+    rows = [dict(variant=name, ms_per_iter=ms,
+                 critic_dtype="bfloat16" if "bf16" in name else "float32")
+            for name, ms in times.items()]
+    path = tmp_path / "profile.json"
+    path.write_text(json.dumps(dict(rows=rows)))
+    return profile.pick_flags(str(path))
+
+  assert pick({base: 10.0, unroll: 5.0, bf16_unroll: 4.0, other: 1.0}) == (
+      "--critic-dtype bfloat16 --update-unroll 4")
+  assert pick({base: 10.0, unroll: 5.0, bf16_unroll: 6.0}) == "--update-unroll 4"
+  assert pick({base: 10.0, unroll: 9.5}) == ""          # within the 10% margin
+  assert pick({unroll: 1.0}) == ""                       # no baseline to compare with
