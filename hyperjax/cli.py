@@ -114,6 +114,11 @@ def _add_run_options(parser, presets: str, seeds_help: str) -> None:
                       "(default: 5)")
   parser.add_argument("--time-limit", type=float, default=None,
                       help="stop after the chunk that ends past this many seconds (default: none)")
+  parser.add_argument("--compile-cache", default=os.environ.get("HYPERJAX_COMPILE_CACHE"),
+                      metavar="DIR", help="keep compiled programs in DIR (JAX's persistent "
+                      "compilation cache) so that a repeated run, a resume or the next direction "
+                      "skips most of its compile; 'off': none (default: $HYPERJAX_COMPILE_CACHE, "
+                      "else off)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -188,6 +193,21 @@ def _attach_dash_directions(argv):
   return out
 
 
+def _use_compile_cache(path: str | None) -> None:
+  """Points JAX's persistent compilation cache at ``path`` (None, '' or 'off': leave it off).
+
+  Only the setting: JAX creates the folder when it stores its first program, which happens after
+  the input has been checked, so bad input still writes nothing. It must come before the first
+  compile of the process (JAX reads it once)."""
+  if not path or path == "off":
+    return
+  path = os.path.abspath(os.path.expanduser(path))
+  if os.path.exists(path) and not os.path.isdir(path):
+    raise UsageError(f"--compile-cache {path} exists and is not a directory")
+  import jax
+  jax.config.update("jax_compilation_cache_dir", path)
+
+
 def main(argv=None) -> int:
   parser = build_parser()
   args = parser.parse_args(_attach_dash_directions(sys.argv[1:] if argv is None else list(argv)))
@@ -196,6 +216,7 @@ def main(argv=None) -> int:
     if limit is not None and not (limit > 0 and limit < float("inf")):
       raise UsageError(f"--time-limit must be a positive number of seconds, got {limit}")
     if args.command in ("pretrain", "transfer"):
+      _use_compile_cache(getattr(args, "compile_cache", None))
       from hyperjax.sharding import maybe_initialize_distributed
       maybe_initialize_distributed()
     if args.command == "pretrain":

@@ -105,7 +105,8 @@ def assert_pretrain_run(run_dir, num_seeds, env_name):
 def workspace(tmp_path_factory):
   """A folder with ``runs/p``: a 2-seed smoke pretrain of the point mass (the LLP of the tests)."""
   root = tmp_path_factory.mktemp("workspace")
-  proc = run_cli(["pretrain", *POINT, "--seeds", 2, "--out", "runs/p"], cwd=root)
+  proc = run_cli(["pretrain", *POINT, "--seeds", 2, "--out", "runs/p", "--compile-cache",
+                  root.parent / f"{root.name}-xla-cache"], cwd=root)
   assert_ok(proc)
   return root
 
@@ -114,6 +115,19 @@ def test_pretrain_writes_the_run_directory(workspace):
   assert sorted(os.listdir(workspace / "runs")) == ["p"]
   assert {"config.json", "metrics.csv", "tb", "llp"} <= set(os.listdir(workspace / "runs" / "p"))
   assert_pretrain_run(str(workspace / "runs" / "p"), num_seeds=2, env_name="point")
+
+
+def test_compile_cache_is_filled_and_a_cached_run_gives_the_same_rows(workspace, tmp_path):
+  cache = workspace.parent / f"{workspace.name}-xla-cache"
+  entries = os.listdir(cache)
+  assert entries, "the first run left no compiled programs in --compile-cache"
+  proc = run_cli(["pretrain", *POINT, "--seeds", 2, "--out", tmp_path / "again",
+                  "--compile-cache", cache], cwd=tmp_path)
+  assert_ok(proc)
+  drop_wall = lambda rows: [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
+  assert drop_wall(read_rows(tmp_path / "again")[1]) == drop_wall(
+      read_rows(workspace / "runs" / "p")[1])
+  assert sorted(os.listdir(cache)) == sorted(entries)   # nothing new to compile: all cached
 
 
 @pytest.fixture(scope="module")
@@ -231,6 +245,7 @@ def _bad_cases():
       ("transfer-seed-overflow", ["transfer", "--dir", "+x", "--preset", "smoke", "--seed",
                                   "1e19", *llp]),
       ("transfer-unknown-option", ["transfer", "--dir", "+x", "--bogus"]),
+      ("compile-cache-is-a-file", ["pretrain", *POINT, "--compile-cache", "{existing}/keep.txt"]),
       ("cpu-preset", ["pretrain", "--steps", "1"]),   # no --preset: the CPU preset, then invalid
   ]
   return cases
@@ -248,6 +263,7 @@ EXPECTED_IN_MESSAGE = {
     "seed-overflow": "64-bit",
     "unknown-option": "unrecognized arguments",
     "batch-gt-buffer": "larger than the buffer",
+    "compile-cache-is-a-file": "is not a directory",
 }
 
 
@@ -363,7 +379,8 @@ NUMBERS = ["0", "1", "2", "-1", "7", "64", "0.5", "3.5", "1e9", "nan", "inf"]   
 def _fuzz_cases(n=40, seed=0):
   rng = random.Random(seed)
   options = [a for a in cli.build_parser()._subparsers._group_actions[0].choices["pretrain"]
-             ._option_string_actions if a.startswith("--") and a != "--help"]
+             ._option_string_actions if a.startswith("--") and a != "--help"
+             and a != "--compile-cache"]   # a process-wide JAX setting: not in-process
   cases = []
   for _ in range(n):
     bad_option, bad_value = rng.choice(ALWAYS_INVALID)
