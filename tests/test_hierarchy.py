@@ -280,9 +280,9 @@ def _heading(env, llp):
   return v / (np.linalg.norm(v) + 1e-9)
 
 
-def _transfer(point_transfer, make_policy_fn, frozen):
+def _transfer(point_transfer, make_policy_fn, frozen, **overrides):
   cfg = make_config("smoke", env="point", method="hlp", steps=9_600,
-                    direction=point_transfer["opposite"])
+                    direction=point_transfer["opposite"], **overrides)
   trainer = make_train(cfg, point_transfer["env"], make_policy_fn(cfg))
   copy = jax.tree.map(np.array, frozen)
   state, metrics = jax.jit(trainer.train)(point_transfer["key"], cfg.hparams(), frozen)
@@ -313,3 +313,16 @@ def test_mixture_width_2_learns_the_reversed_heading(point_transfer):
   assert final > zs_return[0] + 150, (zs_return, metrics["chunks"]["eval_return"], final)
   assert set(state.learner.policy) == {"trunk", "heads", "mix"}
   assert float(jnp.abs(state.learner.policy["mix"]["kernel"]).sum()) > 0   # weights depend on s
+
+
+@pytest.mark.parametrize("modulation", ["film", "bias", "lora", "full"])
+def test_modulation_variant_learns_the_reversed_heading(point_transfer, modulation):
+  """The paper's Hadamard HLP is tested in test_transfer.py; every other variant, the same way."""
+  llp_cfg, zs_return = point_transfer["llp_cfg"], point_transfer["zs_return"][0]
+  state, metrics = _transfer(point_transfer, lambda cfg: make_policy(cfg, llp_cfg, OBS, ACT),
+                             point_transfer["llp_0"], modulation=modulation)
+  jump = float(metrics["chunks"]["eval_return"][0])
+  final = float(metrics["final"]["eval_return"])
+  np.testing.assert_allclose(jump, zs_return, rtol=1e-4, atol=1e-3)   # identity start
+  assert final > zs_return + 150, (modulation, zs_return, metrics["chunks"]["eval_return"], final)
+  assert set(state.learner.policy) == {"trunk", "heads"}   # the LLP is not trained
