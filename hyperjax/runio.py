@@ -22,6 +22,10 @@ def new_run_dir(kind: str, out: str | None, force: bool = False, root: str = "ru
     if os.path.exists(out) and not force:
       raise ValueError(f"output directory {out} already exists: pass --force to write into it, "
                        f"or choose another --out")
+    if os.path.exists(out) and not os.path.isdir(out):
+      raise ValueError(f"output directory {out} exists and is not a directory")
+    if os.path.isdir(out):
+      clear_run_outputs(out)
     os.makedirs(out, exist_ok=True)
     return out
   stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
@@ -34,6 +38,25 @@ def new_run_dir(kind: str, out: str | None, force: bool = False, root: str = "ru
     except FileExistsError:
       n += 1
       path = f"{base}-{n}"
+
+
+RUN_FILES = ("config.json", "metrics.csv", "methods_done.json")
+RUN_DIRS = ("tb", "ckpt", "llp")
+
+
+def clear_run_outputs(run_dir: str) -> None:
+  """Removes what an earlier run wrote into ``run_dir`` (``--force``), so that its metrics rows,
+  TensorBoard events, checkpoints and params do not mix with the new run's; anything else in
+  the folder is left alone."""
+  import shutil
+  from hyperjax.config import METHODS
+  for name in os.listdir(run_dir):
+    path = os.path.join(run_dir, name)
+    method_params = any(name == m or name.startswith(m + "-") for m in METHODS)
+    if os.path.isdir(path) and (name in RUN_DIRS or method_params):
+      shutil.rmtree(path)
+    elif os.path.isfile(path) and (name in RUN_FILES or name.endswith(".tmp")):
+      os.remove(path)
 
 
 def environment_info() -> dict:

@@ -407,3 +407,24 @@ def test_fuzzed_invalid_arguments_never_crash(tmp_path, monkeypatch, capsys):
     lines = err.splitlines()
     assert len(lines) == 1 and lines[0].startswith("hyperjax: error:"), f"{argv}: {err!r}"
     assert os.listdir(tmp_path) == [], f"{argv} wrote {os.listdir(tmp_path)}"
+
+
+def test_force_clears_the_earlier_runs_outputs_and_nothing_else(tmp_path):
+  from hyperjax import runio
+  out = tmp_path / "run"
+  for d in ("tb", "ckpt/hlp/chunk-000001", "llp", "hlp-film", "hlp-film-obs_stats", "finetune",
+            "mine"):
+    (out / d).mkdir(parents=True)
+  for f in ("config.json", "metrics.csv", "methods_done.json", "methods_done.json.tmp",
+            "notes.txt", "mine/keep.txt"):
+    (out / f).write_text("old\n")
+  with pytest.raises(ValueError, match="already exists"):
+    runio.new_run_dir("transfer", str(out))
+  assert len(os.listdir(out)) == 12   # refused: nothing touched
+  assert runio.new_run_dir("transfer", str(out), force=True) == str(out)
+  # Stale metrics rows would otherwise be pooled with the new run's (a killed run's rows were).
+  assert sorted(os.listdir(out)) == ["mine", "notes.txt"]
+  assert (out / "mine" / "keep.txt").read_text() == "old\n"
+  (tmp_path / "file").write_text("x")
+  with pytest.raises(ValueError, match="not a directory"):
+    runio.new_run_dir("transfer", str(tmp_path / "file"), force=True)
