@@ -4,7 +4,8 @@
 # the variants beyond the paper (modulations film, bias, lora; a depth-3 cascade; a mixture over
 # the LLP's two seeds), each as one vmapped program of 4 directions x SEEDS seeds, then Figure 2,
 # Figure 3, the results tables and videos. `full` (the whole weight matrices generated) is left
-# out by default: on 2 cores it ran ~0.4k env steps/s (hadamard: ~3.5k), about an hour for this budget.
+# out by default: on 2 cores it ran ~0.4k env steps/s for 8 runs (hadamard: ~3.5k), about an hour
+# for this budget (the README's row: VARIANTS=full SEEDS=1, 34 minutes).
 #   bash experiments/cpu_results.sh            # writes runs/cpu-*/ and runs/cpu-figures/
 #   VARIANTS="film full" STEPS=128000 bash experiments/cpu_results.sh
 set -euo pipefail
