@@ -16,9 +16,17 @@ def _checkpointer():
 
 
 def save_tree(path: str, tree) -> None:
-  """Saves a pytree of arrays (as host numpy arrays) to the orbax directory ``path``."""
+  """Saves a pytree of arrays (as host numpy arrays) to the orbax directory ``path``, replacing
+  what is there: written as ``path.tmp`` and renamed when complete, so a kill mid-write leaves
+  the old ``path`` (or none), never a torn one, and a resumed run can write it again."""
+  import shutil
+  path = os.path.abspath(path)
+  tmp = path + ".tmp"
+  shutil.rmtree(tmp, ignore_errors=True)
   tree = jax.tree.map(lambda x: np.asarray(jax.device_get(x)), tree)
-  _checkpointer().save(os.path.abspath(path), tree)
+  _checkpointer().save(tmp, tree)
+  shutil.rmtree(path, ignore_errors=True)
+  os.replace(tmp, path)
 
 
 def load_tree(path: str):

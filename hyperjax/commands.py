@@ -7,7 +7,6 @@ import dataclasses
 import glob
 import json
 import os
-import shutil
 import warnings
 
 import jax
@@ -236,10 +235,6 @@ def transfer(args) -> str:
                               quiet=args.quiet, title=method, time_limit_s=args.time_limit,
                               ckpt_dir=os.path.join(run_dir, "ckpt", method),
                               ckpt_every=ckpt_every, resume=bool(resume))
-        # A kill after these saves but before methods_done.json is written leaves them behind;
-        # the resumed method rewrites them (orbax refuses an existing destination).
-        for name in (label, f"{label}-obs_stats"):
-          shutil.rmtree(os.path.join(run_dir, name), ignore_errors=True)
         checkpoint.save_tree(os.path.join(run_dir, label), result.state.learner.policy)
         stats = result.state.learner.obs_stats
         checkpoint.save_tree(os.path.join(run_dir, f"{label}-obs_stats"),

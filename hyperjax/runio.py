@@ -51,11 +51,11 @@ def clear_run_outputs(run_dir: str) -> None:
   import shutil
   from hyperjax.config import METHODS
   for name in os.listdir(run_dir):
-    path = os.path.join(run_dir, name)
-    method_params = any(name == m or name.startswith(m + "-") for m in METHODS)
-    if os.path.isdir(path) and (name in RUN_DIRS or method_params):
+    path, base = os.path.join(run_dir, name), name.removesuffix(".tmp")   # and half-written ones
+    method_params = any(base == m or base.startswith(m + "-") for m in METHODS)
+    if os.path.isdir(path) and (base in RUN_DIRS or method_params):
       shutil.rmtree(path)
-    elif os.path.isfile(path) and (name in RUN_FILES or name.endswith(".tmp")):
+    elif os.path.isfile(path) and base in RUN_FILES:
       os.remove(path)
 
 

@@ -413,17 +413,17 @@ def test_force_clears_the_earlier_runs_outputs_and_nothing_else(tmp_path):
   from hyperjax import runio
   out = tmp_path / "run"
   for d in ("tb", "ckpt/hlp/chunk-000001", "llp", "hlp-film", "hlp-film-obs_stats", "finetune",
-            "mine"):
+            "finetune.tmp", "mine"):
     (out / d).mkdir(parents=True)
   for f in ("config.json", "metrics.csv", "methods_done.json", "methods_done.json.tmp",
-            "notes.txt", "mine/keep.txt"):
+            "notes.txt", "mine.tmp", "mine/keep.txt"):
     (out / f).write_text("old\n")
   with pytest.raises(ValueError, match="already exists"):
     runio.new_run_dir("transfer", str(out))
-  assert len(os.listdir(out)) == 12   # refused: nothing touched
+  assert len(os.listdir(out)) == 14   # refused: nothing touched
   assert runio.new_run_dir("transfer", str(out), force=True) == str(out)
   # Stale metrics rows would otherwise be pooled with the new run's (a killed run's rows were).
-  assert sorted(os.listdir(out)) == ["mine", "notes.txt"]
+  assert sorted(os.listdir(out)) == ["mine", "mine.tmp", "notes.txt"]
   assert (out / "mine" / "keep.txt").read_text() == "old\n"
   (tmp_path / "file").write_text("x")
   with pytest.raises(ValueError, match="not a directory"):
