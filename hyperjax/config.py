@@ -39,7 +39,8 @@ class Config:
   observe_task: bool = _field(False, "append the task's direction [u_x, u_y] to the observation "
                               "([0, 0] for the speed task); transfer inherits it from the LLP")
   # Budget and scale.
-  steps: int = _field(1_000_000, "total env steps of the training envs, warm-up included")
+  steps: int = _field(1_000_000, "total env steps of the training envs, warm-up included; "
+                    "rounded up to whole evaluation chunks")
   num_envs: int = _field(1024, "parallel training envs")
   num_eval_envs: int = _field(16, "parallel evaluation envs: episodes per eval point")
   eval_every: int = _field(1_024_000, "env steps between evaluations (a chunk); a chunk must hold "
@@ -94,11 +95,12 @@ class Config:
   @property
   def num_chunks(self) -> int:
     remaining = self.steps - self.warmup_iters * self.num_envs
-    return max(remaining // (self.iters_per_chunk * self.num_envs), 0)
+    return max(-(-remaining // (self.iters_per_chunk * self.num_envs)), 0)   # ceil: >= steps
 
   @property
   def total_steps(self) -> int:
-    """Env steps actually run by the training envs (warm-up + whole chunks)."""
+    """Env steps actually run by the training envs: warm-up + whole chunks, ``steps`` rounded up
+    to the next chunk boundary (a 1M-step budget runs at least 1M steps)."""
     return (self.warmup_iters + self.num_chunks * self.iters_per_chunk) * self.num_envs
 
   def hparams(self) -> "HParams":
@@ -169,7 +171,7 @@ class Config:
                        f"({rows * self.num_envs} transitions)")
     if self.num_chunks < 1:
       raise ValueError(f"steps={self.steps} is too few for one evaluation chunk after warm-up: "
-                       f"need at least {(self.warmup_iters + self.iters_per_chunk) * self.num_envs}")
+                       f"need more than the warm-up's {self.warmup_iters * self.num_envs}")
     if self.critic_dtype not in ("float32", "bfloat16"):
       raise ValueError(f"unknown critic_dtype {self.critic_dtype!r}: expected float32 or bfloat16")
     if self.update_unroll <= 0:
