@@ -13,7 +13,8 @@ opt = $(if $(value $(1)),$(2) $(value $(1)),)
 COMMON = $(call opt,PRESET,--preset) $(call opt,SEEDS,--seeds) $(call opt,STEPS,--steps) \
          $(call opt,OUT,--out) $(call opt,RESUME,--resume) $(call opt,CKPT_EVERY,--ckpt-every) \
          $(call opt,COMPILE_CACHE,--compile-cache) \
-         $(if $(FORCE),--force,) $(if $(QUIET),--quiet,) $(ARGS)
+         $(if $(FORCE),--force,) $(if $(QUIET),--quiet,) $(if $(DETERMINISTIC),--deterministic,) \
+         $(ARGS)
 
 .PHONY: test pretrain transfer transfer-all sweep figures bench render osmesa clean
 
@@ -56,7 +57,8 @@ osmesa: $(DEPS)
 
 render: $(DEPS) osmesa
 	$(PY_RUN) -m hyperjax render --run '$(RUN)' $(call opt,DIR,--dir) $(call opt,OUT,--out) \
-	  $(call opt,METHOD,--method) $(call opt,SEED_INDEX,--seed-index) $(call opt,STEPS,--steps) $(ARGS)
+	  $(call opt,METHOD,--method) $(call opt,SEED_INDEX,--seed-index) $(call opt,STEPS,--steps) \
+	  $(call opt,FRAME_EVERY,--frame-every) $(call opt,WIDTH,--width) $(ARGS)
 
 clean:
 	rm -rf .pytest_cache build *.egg-info

@@ -30,6 +30,8 @@ class _Parser(argparse.ArgumentParser):
     raise SystemExit(2)
 
 
+DETERMINISTIC_XLA_FLAG = "--xla_gpu_deterministic_ops=true"
+
 def _field_type(field):
   hint = typing.get_type_hints(Config)[field.name]
   origin = typing.get_origin(hint)
@@ -119,6 +121,10 @@ def _add_run_options(parser, presets: str, seeds_help: str) -> None:
                       "compilation cache) so that a repeated run, a resume or the next direction "
                       "skips most of its compile; 'off': none (default: $HYPERJAX_COMPILE_CACHE, "
                       "else off)")
+  parser.add_argument("--deterministic", action="store_true",
+                      help="bitwise-reproducible runs on a GPU: adds "
+                      f"{DETERMINISTIC_XLA_FLAG} to XLA_FLAGS (same seed and config, same params;"
+                      " without it GPU runs differ in the last bits and then diverge)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -157,6 +163,12 @@ def build_parser() -> argparse.ArgumentParser:
   r.add_argument("--method", default=None, help="method to render from a transfer run (default: its first)")
   r.add_argument("--seed-index", type=_parse_int, default=0, help="which seed of the run (default: 0)")
   r.add_argument("--steps", type=_parse_int, default=None, help="episode steps to render (default: the run's episode length)")
+  r.add_argument("--frame-every", type=_parse_int, default=1, metavar="K",
+                 help="keep every K-th state (and the last), played at real speed: a smaller "
+                 "video (default: 1, every state)")
+  r.add_argument("--width", type=_parse_int, default=None,
+                 help="Ant frame width in pixels, height 3/4 of it (default: 640 for MP4, 320 "
+                 "for GIF)")
   return parser
 
 
@@ -208,6 +220,14 @@ def _use_compile_cache(path: str | None) -> None:
   jax.config.update("jax_compilation_cache_dir", path)
 
 
+def _use_deterministic_ops() -> None:
+  """Adds XLA's deterministic-ops flag to XLA_FLAGS. XLA reads it when the GPU backend starts,
+  so this must come before the first computation of the process (nothing has run by here)."""
+  flags = os.environ.get("XLA_FLAGS", "").split()
+  if DETERMINISTIC_XLA_FLAG not in flags:
+    os.environ["XLA_FLAGS"] = " ".join(flags + [DETERMINISTIC_XLA_FLAG])
+
+
 def main(argv=None) -> int:
   parser = build_parser()
   args = parser.parse_args(_attach_dash_directions(sys.argv[1:] if argv is None else list(argv)))
@@ -217,6 +237,8 @@ def main(argv=None) -> int:
       raise UsageError(f"--time-limit must be a positive number of seconds, got {limit}")
     if args.command in ("pretrain", "transfer"):
       _use_compile_cache(getattr(args, "compile_cache", None))
+      if getattr(args, "deterministic", False):
+        _use_deterministic_ops()
       from hyperjax.sharding import maybe_initialize_distributed
       maybe_initialize_distributed()
     if args.command == "pretrain":

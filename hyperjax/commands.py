@@ -157,12 +157,12 @@ def parse_methods(text: str) -> list[str]:
 def transfer(args) -> str:
   """Runs each method on every (direction, seed) as one vmapped program; returns the run dir."""
   from hyperjax.runner import run_training, stack_hparams
-  from hyperjax.transfer import check_llp_fits, make_policy
+  from hyperjax.transfer import check_llp_fits, llp_index, make_policy
   resume = getattr(args, "resume", None)
   if resume:
     run_dir, meta = _resume_meta(resume, "transfer")
     dirs, methods, seeds, preset = meta["directions"], meta["methods"], meta["seeds"], meta["preset"]
-    llp_dir = meta["llp"]
+    llp_dir = runio.find_llp(run_dir, meta["llp"])
     llp_cfg, frozen_all = checkpoint.load_llp(llp_dir)
     cfgs = {m: Config.from_dict(c) for m, c in meta["configs"].items()}
     cfg0 = cfgs[methods[0]]
@@ -198,7 +198,8 @@ def transfer(args) -> str:
                        methods=methods, llp=os.path.abspath(llp_dir),
                        configs={m: c.to_dict() for m, c in cfgs.items()})
   batch = [(d, i, s) for d in dirs for i, s in enumerate(seeds)]
-  frozen = jax.tree.map(lambda x: x[np.array([i % n_llp for _, i, _ in batch])], frozen_all)
+  frozen = jax.tree.map(lambda x: x[np.array([llp_index(s, n_llp) for _, _, s in batch])],
+                        frozen_all)
   writer = runio.MetricsWriter(run_dir)
   print(f"[transfer] run directory {run_dir}: LLP {llp_dir}, directions {', '.join(dirs)}, "
         f"methods {', '.join(methods)}, {len(seeds)} seed(s) (preset {preset})")

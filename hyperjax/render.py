@@ -13,7 +13,9 @@ and writes to ``--out`` (default: the run directory):
   as an arrow (none for the source task, speed in any direction).
 
 ``<label>`` is ``<method>_<direction>_seed<seed>``, e.g. ``hlp_-x_seed0`` or ``pretrain_any_seed0``.
-Videos have one frame per state, the reset state first: ``length + 1`` frames, at ``1 / dt`` fps.
+Videos have one frame per state, the reset state first: ``length + 1`` frames, at ``1 / dt`` fps;
+``--frame-every K`` keeps every K-th state (and the last) at ``1 / (K dt)`` fps, so the video still
+plays in real time, and ``--width`` sets the Ant's frame width (4:3): a small GIF for a README.
 
 MuJoCo picks its OpenGL backend from ``MUJOCO_GL`` when it is first imported: unless set, this
 module sets it to ``egl`` when JAX has a GPU (and EGL works) and to ``osmesa`` (software) otherwise.
@@ -192,7 +194,8 @@ def load_run_policy(run_dir: str, method: str | None = None, direction=None,
   if kind != "transfer":
     raise ValueError(f"{run_dir} is neither a pretrain nor a transfer run (kind {kind!r})")
 
-  from hyperjax.transfer import check_llp_fits, make_policy
+  from hyperjax import runio
+  from hyperjax.transfer import check_llp_fits, llp_index, make_policy
   try:
     methods, dirs, seeds = list(meta["methods"]), list(meta["directions"]), list(meta["seeds"])
     configs, llp_dir = dict(meta["configs"]), str(meta["llp"])
@@ -206,13 +209,12 @@ def load_run_policy(run_dir: str, method: str | None = None, direction=None,
     raise ValueError(f"{run_dir} did not train direction {label}: it has {', '.join(dirs)}")
   i = _seed_index(seed_index, seeds)
   cfg = Config.from_dict(configs[method])
-  if not os.path.isfile(os.path.join(llp_dir, "config.json")):
-    raise ValueError(f"the LLP of {run_dir}, {llp_dir}, is gone: its frozen params are needed")
+  llp_dir = runio.find_llp(run_dir, llp_dir)
   llp_cfg, frozen_all = checkpoint.load_llp(llp_dir)
   cfg = dataclasses.replace(cfg, direction=label)
   env = build_env(cfg)
   check_llp_fits(llp_cfg, frozen_all, env.observation_size, env.action_size)
-  frozen = _pick(frozen_all, i % len(jax.tree.leaves(frozen_all)[0]))
+  frozen = _pick(frozen_all, llp_index(seeds[i], len(jax.tree.leaves(frozen_all)[0])))
   policy = make_policy(cfg, llp_cfg, env.observation_size, env.action_size)
   batch_index = dirs.index(label) * len(seeds) + i   # commands.transfer's (direction, seed) order
   note = None
@@ -513,11 +515,35 @@ def write_video(frames: np.ndarray, stem: str, fps: float, mp4: bool | None = No
   return path
 
 
+def frame_indices(num_states: int, every: int) -> np.ndarray:
+  """Every ``every``-th state from the reset state on, and the last state always (so that a
+  video ends where the episode ended)."""
+  keep = np.arange(0, num_states, every)
+  return keep if keep[-1] == num_states - 1 else np.append(keep, num_states - 1)
+
+
+def video_size(width: int | None, mp4: bool) -> tuple[int, int]:
+  """(height, width) of the Ant's frames: the default size of the format, or ``width`` at 4:3
+  (rounded to multiples of 16 for the H.264 encoder of an MP4)."""
+  if width is None:
+    return VIDEO_SIZE if mp4 else GIF_SIZE
+  height = width * 3 // 4
+  if mp4:
+    width, height = max(16, width // 16 * 16), max(16, height // 16 * 16)
+  return height, width
+
+
 def render_command(args) -> list[str]:
   """``hyperjax render``: the episode video and trajectory PNG of one policy of a run (module
   docstring); returns the written paths, printed one a line."""
   if args.steps is not None and args.steps <= 0:
     raise ValueError(f"--steps must be positive, got {args.steps}")
+  every = getattr(args, "frame_every", 1)
+  if every <= 0:
+    raise ValueError(f"--frame-every must be positive, got {every}")
+  width = getattr(args, "width", None)
+  if width is not None and not 64 <= width <= 4096:
+    raise ValueError(f"--width must be between 64 and 4096 pixels, got {width}")
   spec = load_run_policy(args.run, args.method, args.dir, args.seed_index)
   steps = spec.cfg.episode_length if args.steps is None else args.steps
   mp4 = has_mp4_writer()
@@ -528,13 +554,15 @@ def render_command(args) -> list[str]:
   direction = None if spec.direction == "any" else spec.direction
   episode = rollout(spec.cfg, spec.env, spec.policy, spec.params, spec.frozen, spec.obs_stats,
                     steps, direction, jax.random.PRNGKey(spec.seed))
+  keep = frame_indices(episode.length + 1, every)
   print(f"[render] {spec.method}, direction {spec.direction}, seed {spec.seed}: return "
-        f"{episode.ret:.1f} over {episode.length} steps; drawing {episode.length + 1} frames",
+        f"{episode.ret:.1f} over {episode.length} steps; drawing {len(keep)} frames",
         file=sys.stderr)
   if spec.cfg.env == "ant":
-    frames = render_frames(episode.qpos, *(VIDEO_SIZE if mp4 else GIF_SIZE))
+    height, width = video_size(width, mp4)
+    frames = render_frames(episode.qpos[keep], height, width)
   else:
-    frames = _with_progress_bar(point_frames(episode, spec.direction))
+    frames = _with_progress_bar(point_frames(episode, spec.direction)[keep])
     mp4 = False   # a few hundred small frames: a GIF plays everywhere
   out = args.out or args.run
   os.makedirs(out, exist_ok=True)
@@ -543,7 +571,8 @@ def render_command(args) -> list[str]:
   title = (f"{spec.method} ({spec.cfg.env}), direction {direction_text(spec.direction)}, "
            f"seed {spec.seed}\nreturn {episode.ret:.1f} over {episode.length} steps{ended}")
   path_label = "torso path" if spec.cfg.env == "ant" else "point path"
-  paths = [write_video(frames, os.path.join(out, f"episode-{label}"), 1.0 / episode.dt, mp4),
+  paths = [write_video(frames, os.path.join(out, f"episode-{label}"), 1.0 / (every * episode.dt),
+                       mp4),
            write_trajectory_png(episode, os.path.join(out, f"trajectory-{label}.png"), title,
                                 spec.direction, path_label)]
   for path in paths:

@@ -64,7 +64,8 @@ def environment_info() -> dict:
   devices = jax.devices()
   return dict(jax=jax.__version__, python=platform.python_version(),
               backend=jax.default_backend(), device=devices[0].device_kind,
-              num_devices=len(devices), date=datetime.date.today().isoformat())
+              num_devices=len(devices), date=datetime.date.today().isoformat(),
+              xla_flags=os.environ.get("XLA_FLAGS", ""))
 
 
 def write_config(run_dir: str, kind: str, cfg, **extra) -> None:
@@ -78,6 +79,19 @@ def write_config(run_dir: str, kind: str, cfg, **extra) -> None:
 def read_config(run_dir: str) -> dict:
   with open(os.path.join(run_dir, "config.json")) as f:
     return json.load(f)
+
+
+def find_llp(run_dir: str, recorded: str) -> str:
+  """The LLP run a transfer run was trained over: the path recorded in its config.json or, when
+  the runs were moved together (copied back from a GPU machine, say), the folder of that name
+  beside ``run_dir``. A one-line error names both places when neither holds it."""
+  beside = os.path.join(os.path.dirname(os.path.abspath(run_dir)),
+                        os.path.basename(os.path.normpath(recorded)))
+  for path in (recorded, beside):
+    if os.path.isfile(os.path.join(path, "config.json")):
+      return path
+  raise ValueError(f"the LLP of {run_dir} is gone: it is neither at {recorded} nor at {beside}, "
+                   "and its frozen params are needed")
 
 
 class MetricsWriter:

@@ -79,6 +79,13 @@ def make_policy(cfg, llp_cfg, obs_size: int, action_size: int, num_llps: int = 1
   raise ValueError(f"unknown method {cfg.method!r}")
 
 
+def llp_index(seed: int, num_llps: int) -> int:
+  """Which of a pretrain run's LLP seeds a transfer run with seed ``seed`` starts from: seed
+  mod the number of LLP seeds, so that ``--seed 1 --seeds 1`` continues ``--seeds 1`` on the
+  next LLP seed, as ``--seeds 2`` would."""
+  return int(seed) % int(num_llps)
+
+
 def check_llp_fits(llp_cfg, frozen, obs_size: int, action_size: int) -> None:
   """One-line ValueError when the LLP checkpoint cannot act in this env."""
   layers = frozen["actor"]["hidden"]

@@ -130,6 +130,19 @@ def test_compile_cache_is_filled_and_a_cached_run_gives_the_same_rows(workspace,
   assert sorted(os.listdir(cache)) == sorted(entries)   # nothing new to compile: all cached
 
 
+def test_deterministic_adds_xlas_flag_and_keeps_the_users_flags(tmp_path):
+  """--deterministic puts XLA's deterministic-ops flag into XLA_FLAGS before JAX starts (the
+  run's config.json records the flags it ran with), next to the flags already set."""
+  env = cli_env()
+  before = env.get("XLA_FLAGS", "")
+  proc = subprocess.run([sys.executable, "-m", "hyperjax", "pretrain", *POINT, "--steps", "6400",
+                         "--out", "r", "--quiet", "--deterministic"], cwd=str(tmp_path), env=env,
+                        capture_output=True, text=True, timeout=600)
+  assert_ok(proc)
+  flags = json.loads((tmp_path / "r" / "config.json").read_text())["environment"]["xla_flags"]
+  assert flags.split() == before.split() + [cli.DETERMINISTIC_XLA_FLAG]
+
+
 @pytest.fixture(scope="module")
 def transfer_run(workspace):
   """``transfer --dir -x`` with no --llp: it must take the newest pretrain run (runs/p, newer than
@@ -145,6 +158,21 @@ def transfer_run(workspace):
   new = sorted(set(os.listdir(runs)) - before)
   assert len(new) == 1 and new[0].startswith("transfer-"), new
   return runs / new[0]
+
+
+def test_transfer_seed_s_starts_from_llp_seed_s_mod_the_llp_seeds(workspace, tmp_path):
+  """`--seed 1 --seeds 1` over the 2-seed LLP runs/p is the second run of `--seeds 2`: the same
+  LLP seed (1), so the same zero-shot evaluation."""
+  returns = {}
+  for name, opts in (("both", ["--seeds", 2]), ("second", ["--seeds", 1, "--seed", 1])):
+    proc = run_cli(["transfer", "--dir", "-x", "--method", "zeroshot", "--preset", "smoke",
+                    "--llp", workspace / "runs" / "p", "--out", tmp_path / name, *opts],
+                   cwd=tmp_path)
+    assert_ok(proc)
+    returns[name] = {int(r["seed"]): float(r["eval_return"]) for r in read_rows(tmp_path / name)[1]}
+  assert sorted(returns["both"]) == [0, 1] and sorted(returns["second"]) == [1]
+  assert returns["both"][0] != returns["both"][1]   # the two LLP seeds differ
+  assert returns["second"][1] == pytest.approx(returns["both"][1], rel=1e-5)
 
 
 def test_transfer_takes_the_newest_llp_and_writes_metrics_and_params(workspace, transfer_run):
@@ -380,7 +408,7 @@ def _fuzz_cases(n=40, seed=0):
   rng = random.Random(seed)
   options = [a for a in cli.build_parser()._subparsers._group_actions[0].choices["pretrain"]
              ._option_string_actions if a.startswith("--") and a != "--help"
-             and a != "--compile-cache"]   # a process-wide JAX setting: not in-process
+             and a not in ("--compile-cache", "--deterministic")]   # process-wide: not in-process
   cases = []
   for _ in range(n):
     bad_option, bad_value = rng.choice(ALWAYS_INVALID)

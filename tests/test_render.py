@@ -62,6 +62,35 @@ def test_render_writes_a_gif_of_every_state_and_a_trajectory_png(pretrain_run, c
   assert png.read_bytes()[:8] == PNG_MAGIC
 
 
+def test_frame_every_keeps_every_kth_state_and_the_last_at_real_speed(pretrain_run, tmp_path,
+                                                                       capsys):
+  out = tmp_path / "small"
+  assert main(["render", "--run", str(pretrain_run), "--dir", "+x", "--steps", "20",
+               "--frame-every", "6", "--out", str(out)]) == 0
+  assert main(["render", "--run", str(pretrain_run), "--dir", "+x", "--steps", "20",
+               "--out", str(tmp_path / "full")]) == 0
+  gif = out / "episode-pretrain_+x_seed0.gif"
+  full = iio.imread(tmp_path / "full" / "episode-pretrain_+x_seed0.gif", index=None)
+  frames = iio.imread(gif, index=None)
+  assert frames.shape[0] == 5   # states 0, 6, 12, 18 and the last, 20
+  assert iio.immeta(gif, index=0)["duration"] == pytest.approx(600)   # 6 states of dt 0.1 s
+  # The same drawings as the full video's states 0, 6, 12, 18, 20 (the progress bar along the
+  # bottom edge aside; GIF palettes differ by a few levels), not as its neighbours'.
+  diff = lambda idx: np.abs(frames[:, :-3].astype(int) - full[idx, :-3].astype(int)).mean()
+  right, shifted = diff([0, 6, 12, 18, 20]), diff([1, 7, 13, 19, 19])
+  assert right < 0.1 and 10 * right < shifted, (right, shifted)
+  np.testing.assert_array_equal(render.frame_indices(21, 6), [0, 6, 12, 18, 20])
+  np.testing.assert_array_equal(render.frame_indices(19, 6), [0, 6, 12, 18])
+  assert render.video_size(None, False) == render.GIF_SIZE
+  assert render.video_size(250, True) == (176, 240)   # 4:3, multiples of 16 for H.264
+  capsys.readouterr()
+  for bad in (["--frame-every", "0"], ["--width", "10"]):
+    assert main(["render", "--run", str(pretrain_run), "--out", str(tmp_path / "no"), *bad]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("hyperjax: error: ") and err.count("\n") == 1, err
+  assert not (tmp_path / "no").exists()
+
+
 def test_rollout_is_the_policy_stepped_through_the_env(pretrain_run):
   spec = render.load_run_policy(str(pretrain_run), direction="-y")
   assert (spec.method, spec.direction, spec.seed, spec.note) == ("pretrain", "-y", 0, None)
@@ -119,6 +148,32 @@ def test_hlp_at_its_identity_start_replays_its_llp(pretrain_run, tmp_path, capsy
   hlp, llp = episodes
   np.testing.assert_array_equal(hlp.qpos, llp.qpos)
   assert hlp.ret == llp.ret and np.ptp(llp.xy, axis=0).max() > 0
+
+
+def test_runs_moved_together_still_find_their_llp(pretrain_run, tmp_path, capsys):
+  """A transfer run records its LLP's absolute path; copied elsewhere beside that LLP (runs
+  brought back from a GPU machine), it finds the LLP by name there, and says where it looked
+  when the LLP is gone."""
+  import shutil
+  home = tmp_path / "home"
+  _fake_transfer_run(home / "hlp", pretrain_run, "hlp", ["-y"], [0])
+  shutil.copytree(pretrain_run, home / "pretrain")
+  moved = tmp_path / "moved"
+  shutil.copytree(home, moved)
+  shutil.rmtree(home)
+  recorded = runio.read_config(str(moved / "hlp"))["llp"]
+  assert recorded == str(pretrain_run)
+  shutil.move(str(pretrain_run), str(tmp_path / "away"))   # the recorded path is gone too
+  try:
+    spec = render.load_run_policy(str(moved / "hlp"))
+    llp_cfg, frozen = checkpoint.load_llp(str(moved / "pretrain"))
+    jax.tree.map(np.testing.assert_array_equal, spec.frozen, jax.tree.map(lambda x: x[0], frozen))
+    shutil.rmtree(moved / "pretrain")
+    assert main(["render", "--run", str(moved / "hlp"), "--steps", "2"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "is gone" in err and str(moved / "pretrain") in err, err
+  finally:
+    shutil.move(str(tmp_path / "away"), str(pretrain_run))
 
 
 def test_ant_is_rendered_offscreen_from_mjx_states():
