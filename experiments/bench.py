@@ -245,9 +245,10 @@ def bench_brax(agent, threshold, time_cap, log, tiny=False):
               curve=watch.curve, wall_s=time.perf_counter() - t0)
 
 
-def bench_seed_scaling(preset, counts, log, env_name="ant", chunks=3):
+def bench_seed_scaling(preset, counts, log, env_name="ant", chunks=3, on_rows=None):
   """Wall-clock per training chunk (compile excluded; the mean of the chunks after the first)
-  for S seeds under vmap."""
+  for S seeds under vmap. ``on_rows(rows)`` is called after every seed count, so that a run cut
+  off by a timeout keeps the counts it measured."""
   from hyperjax.commands import build_env
   from hyperjax.config import make_config
   from hyperjax.ddpg import make_actor_policy
@@ -272,9 +273,11 @@ def bench_seed_scaling(preset, counts, log, env_name="ant", chunks=3):
     per_chunk = float(np.mean(chunk_times)) if len(chunk_times) else float("nan")
     rows.append(dict(seeds=seeds, chunk_s=per_chunk, compile_s=result.compile_s,
                      wall_s=result.wall_s, peak_memory_gb=peak_memory_gb()))
-    log(f"seed scaling: {seeds} seeds: {per_chunk:.2f}s per chunk, compile {result.compile_s:.1f}s")
-  for r in rows:
-    r["ratio_to_1"] = r["chunk_s"] / rows[0]["chunk_s"]
+    rows[-1]["ratio_to_1"] = per_chunk / rows[0]["chunk_s"]
+    log(f"seed scaling: {seeds} seeds: {per_chunk:.2f}s per chunk "
+        f"({rows[-1]['ratio_to_1']:.2f}x {counts[0]} seed(s)), compile {result.compile_s:.1f}s")
+    if on_rows is not None:
+      on_rows(rows)
   return rows
 
 
@@ -399,7 +402,7 @@ def main(argv=None):
   if "seeds" in parts:
     results["seeds"] = bench_seed_scaling(
         preset, [1, 2] if args.tiny else [int(c) for c in args.seed_counts.split(",")], log,
-        env_name)
+        env_name, on_rows=lambda rows: (results.__setitem__("seeds", rows), save()))
   save()
   table = write_markdown(results, os.path.join(args.out, "bench.md"))
   log(f"wrote {args.out}/bench.json and {args.out}/bench.md")

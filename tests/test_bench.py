@@ -66,6 +66,18 @@ def test_bench_seed_scaling_is_relative_to_one_seed(bench):
   assert "| seeds | s per chunk | ratio to 1 seed |" in table
 
 
+def test_seed_scaling_hands_over_its_rows_after_every_seed_count():
+  """bench.py saves after each seed count (so that a call cut off by its timeout keeps them)."""
+  spec = importlib.util.spec_from_file_location("bench", os.path.join(REPO, "experiments",
+                                                                      "bench.py"))
+  bench = importlib.util.module_from_spec(spec)
+  spec.loader.exec_module(bench)
+  seen = []
+  rows = bench.bench_seed_scaling("smoke", [1, 2], lambda s: None, "point", chunks=2,
+                                  on_rows=lambda rows: seen.append([r["seeds"] for r in rows]))
+  assert seen == [[1], [1, 2]] and [r["seeds"] for r in rows] == [1, 2]
+
+
 def test_bench_determinism_is_bitwise_on_the_cpu(bench):
   results, table = bench
   det = results["determinism"]

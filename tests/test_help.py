@@ -24,3 +24,17 @@ def test_every_config_field_is_in_help(command, skip, capsys):
   for option in ("--preset", "--seeds", "--steps", "--out", "--resume", "--ckpt-every"):
     assert option in text
   assert "(default: 1024)" in text   # num_envs' default is shown
+
+
+def test_importing_the_envs_prints_nothing():
+  """MJX's "Failed to import warp" lines (printed on import without the optional MuJoCo Warp
+  backend) are swallowed: `hyperjax --help` and every command start with a clean stdout."""
+  import os
+  import subprocess
+  import sys
+  repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+  proc = subprocess.run([sys.executable, "-c", "import hyperjax.envs, brax.envs"], cwd=repo,
+                        env=dict(os.environ, PYTHONPATH=repo), capture_output=True, text=True,
+                        timeout=300)
+  assert proc.returncode == 0, proc.stderr
+  assert proc.stdout == ""

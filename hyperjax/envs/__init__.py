@@ -10,6 +10,24 @@ per env and episode instead, and ``observe_task`` appends its direction to the o
 
 from __future__ import annotations
 
+import contextlib
+import io
+
+
+def _import_mjx_quietly() -> None:
+  """MuJoCo's MJX prints "Failed to import warp: No module named 'warp'" (and the same for
+  mujoco_warp) to stdout on import when the optional MuJoCo Warp backend is not installed: noise
+  on every command, as this project does not use it. Anything else it prints is passed on."""
+  buf = io.StringIO()
+  with contextlib.redirect_stdout(buf):
+    import mujoco.mjx  # noqa: F401  pylint: disable=unused-import,import-outside-toplevel
+  rest = [line for line in buf.getvalue().splitlines() if "No module named 'warp'" not in line]
+  if rest:
+    print("\n".join(rest))
+
+
+_import_mjx_quietly()
+
 from hyperjax.envs.multitask import ObserveTask, TaskSampler, episode_env
 from hyperjax.envs.tasks import (TASK_SETS, VALID_FORMS, check_task_set, direction_label,
                                  parse_direction, task_label, task_vector, task_velocity)
