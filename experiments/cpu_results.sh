@@ -12,10 +12,14 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
 SEEDS=${SEEDS:-2}
-STEPS=${STEPS:-256000}
+# The README's budgets: 394,240 env steps of LLP pretraining and 228,096 per transfer run (the
+# presets' 400k and 256k rounded down to whole chunks, as `steps` was rounded when this ran; it
+# now rounds up, so the exact budgets are spelled out here).
+PRE_STEPS=${PRE_STEPS:-394240}
+STEPS=${STEPS:-228096}
 VARIANTS=${VARIANTS:-film bias lora depth3 mixture}
 PRE=runs/cpu-pre
-[ -d "$PRE/llp" ] || $PY -m hyperjax pretrain --preset cpu --seeds 2 --out "$PRE"
+[ -d "$PRE/llp" ] || $PY -m hyperjax pretrain --preset cpu --seeds 2 --steps "$PRE_STEPS" --out "$PRE"
 run() {   # name, transfer options...
   local name=$1; shift
   [ -f "runs/cpu-$name/methods_done.json" ] && return 0
