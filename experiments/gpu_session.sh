@@ -2,7 +2,8 @@
 # The GPU measurements of one device session, as three calls of under 10 minutes each on one warm
 # machine (each call's limit), run as `bash experiments/gpu_session.sh STAGE`:
 #   1: pretrain the LLPs (PRESET=fast, 2 seeds under vmap, time-limited), then the transfer goal
-#      run's fine-tune half: 4 directions x 5 seeds x 1.02M env steps as one vmapped program.
+#      run's fine-tune half: 4 directions x 5 seeds x 1.04M env steps (the preset's 1,024,000
+#      rounded up to whole chunks; 0.91M when this first ran) as one vmapped program.
 #   2: the goal run's hlp half (same shape), the zero-shot evaluation, and GPU determinism with
 #      XLA's deterministic ops.
 #   3: Brax's own PPO and SAC time-to-threshold on the same env and card, next to our pretrain
