@@ -400,9 +400,12 @@ def main(argv=None):
     results["brax_sac"] = bench_brax("sac", threshold, args.time_cap, log, tiny=args.tiny)
     save()
   if "seeds" in parts:
-    results["seeds"] = bench_seed_scaling(
+    def save_seed_rows(rows):
+      results["seeds"] = rows
+      save()
+    bench_seed_scaling(
         preset, [1, 2] if args.tiny else [int(c) for c in args.seed_counts.split(",")], log,
-        env_name, on_rows=lambda rows: (results.__setitem__("seeds", rows), save()))
+        env_name, on_rows=save_seed_rows)
   save()
   table = write_markdown(results, os.path.join(args.out, "bench.md"))
   log(f"wrote {args.out}/bench.json and {args.out}/bench.md")

@@ -32,6 +32,7 @@ class _Parser(argparse.ArgumentParser):
 
 DETERMINISTIC_XLA_FLAG = "--xla_gpu_deterministic_ops=true"
 
+
 def _field_type(field):
   hint = typing.get_type_hints(Config)[field.name]
   origin = typing.get_origin(hint)

@@ -197,8 +197,8 @@ def transfer(args) -> str:
     runio.write_config(run_dir, "transfer", cfg0, preset=preset, seeds=seeds, directions=dirs,
                        methods=methods, llp=os.path.abspath(llp_dir),
                        configs={m: c.to_dict() for m, c in cfgs.items()})
-  batch = [(d, i, s) for d in dirs for i, s in enumerate(seeds)]
-  frozen = jax.tree.map(lambda x: x[np.array([llp_index(s, n_llp) for _, _, s in batch])],
+  batch = [(d, s) for d in dirs for s in seeds]
+  frozen = jax.tree.map(lambda x: x[np.array([llp_index(s, n_llp) for _, s in batch])],
                         frozen_all)
   writer = runio.MetricsWriter(run_dir)
   print(f"[transfer] run directory {run_dir}: LLP {llp_dir}, directions {', '.join(dirs)}, "
@@ -225,10 +225,10 @@ def transfer(args) -> str:
                            f"(pretrain with --seeds 2 or more)")
         method_frozen = {"llps": jax.tree.map(
             lambda x: np.broadcast_to(x, (len(batch),) + x.shape), frozen_all)}
-      hps = stack_hparams([dataclasses.replace(cfg, direction=d).hparams() for d, _, _ in batch])
+      hps = stack_hparams([dataclasses.replace(cfg, direction=d).hparams() for d, _ in batch])
       label = method_label(cfg)
-      labels = [dict(method=label, direction=d, seed=s) for d, _, s in batch]
-      keys = _keys([s for _, _, s in batch])
+      labels = [dict(method=label, direction=d, seed=s) for d, s in batch]
+      keys = _keys([s for _, s in batch])
       if method == "zeroshot":
         _zeroshot(cfg, env, policy, keys, hps, method_frozen, labels, writer)
       else:

@@ -37,6 +37,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from hyperjax import runio
+
 VIDEO_SIZE = (480, 640)   # (height, width) of an MP4; multiples of 16 for the H.264 encoder
 GIF_SIZE = (240, 320)     # a GIF of 1000 frames stays a few tens of MB
 POINT_GIF_INCHES, POINT_GIF_DPI = 4.0, 60
@@ -142,7 +144,6 @@ def rollout(cfg, env, policy, params, frozen, obs_stats, steps: int, direction, 
 # Loading a run -----------------------------------------------------------------------------------
 
 def _read_meta(run_dir: str) -> dict:
-  from hyperjax import runio
   if not os.path.isfile(os.path.join(run_dir, "config.json")):
     raise ValueError(f"{run_dir} is not a run directory (no config.json)")
   try:
@@ -194,7 +195,6 @@ def load_run_policy(run_dir: str, method: str | None = None, direction=None,
   if kind != "transfer":
     raise ValueError(f"{run_dir} is neither a pretrain nor a transfer run (kind {kind!r})")
 
-  from hyperjax import runio
   from hyperjax.transfer import check_llp_fits, llp_index, make_policy
   try:
     methods, dirs, seeds = list(meta["methods"]), list(meta["directions"]), list(meta["seeds"])
@@ -529,7 +529,7 @@ def video_size(width: int | None, mp4: bool) -> tuple[int, int]:
     return VIDEO_SIZE if mp4 else GIF_SIZE
   height = width * 3 // 4
   if mp4:
-    width, height = max(16, width // 16 * 16), max(16, height // 16 * 16)
+    width, height = width // 16 * 16, height // 16 * 16   # width >= 64 (render_command)
   return height, width
 
 
