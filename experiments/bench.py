@@ -271,14 +271,24 @@ def bench_seed_scaling(preset, counts, log, env_name="ant", chunks=3, on_rows=No
                           labels, writer=watch, quiet=True)
     chunk_times = np.diff([t for _, _, t in watch.curve[:chunks]]) if chunks > 1 else []
     per_chunk = float(np.mean(chunk_times)) if len(chunk_times) else float("nan")
+    chunk_gb = result.memory.get("peak_bytes", float("nan")) / 2**30
     rows.append(dict(seeds=seeds, chunk_s=per_chunk, compile_s=result.compile_s,
-                     wall_s=result.wall_s, peak_memory_gb=peak_memory_gb()))
+                     wall_s=result.wall_s, chunk_memory_gb=chunk_gb,
+                     buffer_gb=cfg.buffer_size * seeds * _transition_bytes(env) / 2**30,
+                     peak_memory_gb=peak_memory_gb()))
     rows[-1]["ratio_to_1"] = per_chunk / rows[0]["chunk_s"]
     log(f"seed scaling: {seeds} seeds: {per_chunk:.2f}s per chunk "
-        f"({rows[-1]['ratio_to_1']:.2f}x {counts[0]} seed(s)), compile {result.compile_s:.1f}s")
+        f"({rows[-1]['ratio_to_1']:.2f}x {counts[0]} seed(s)), compile {result.compile_s:.1f}s, "
+        f"chunk program {chunk_gb:.2f} GiB")
     if on_rows is not None:
       on_rows(rows)
   return rows
+
+
+def _transition_bytes(env) -> int:
+  """Bytes of one stored transition (``hyperjax.buffer``: obs, next_obs, action, reward,
+  terminated, done; float32)."""
+  return 4 * (2 * env.observation_size + env.action_size + 3)
 
 
 def bench_determinism(preset, log, env_name="ant", steps=None):
@@ -332,11 +342,13 @@ def write_markdown(results, path):
                    f"| {r['trainer']} | not reached in {r['wall_s']:.0f} s | - | {best:.0f} |")
     lines.append("")
   if "seeds" in results:
-    lines += ["| seeds | s per chunk | ratio to 1 seed | compile (s) | peak GPU memory (GB) |",
-              "|---:|---:|---:|---:|---:|"]
+    lines += ["| seeds | s per chunk | ratio to 1 seed | compile (s) | chunk program memory (GiB) "
+              "| of it replay buffers (GiB) | process peak so far (GiB) |",
+              "|---:|---:|---:|---:|---:|---:|---:|"]
+    gib = lambda v: "-" if v is None or v != v else f"{v:.2f}"
     lines += [f"| {r['seeds']} | {r['chunk_s']:.2f} | {r['ratio_to_1']:.2f} | {r['compile_s']:.1f} | "
-              f"{r['peak_memory_gb'] if r['peak_memory_gb'] is None else round(r['peak_memory_gb'], 1)} |"
-              for r in results["seeds"]]
+              f"{gib(r.get('chunk_memory_gb'))} | {gib(r.get('buffer_gb'))} | "
+              f"{gib(r['peak_memory_gb'])} |" for r in results["seeds"]]
   if "determinism" in results:
     r = results["determinism"]
     lines += ["", f"Determinism ({r['env']}, preset {r['preset']}, {r['env_steps']:,} env steps, "
@@ -348,6 +360,22 @@ def write_markdown(results, path):
   return "\n".join(lines)
 
 
+def parse_caps(text: str, default: float) -> dict:
+  """``"ppo:300,sac:150"`` -> {"ppo": 300.0, "sac": 150.0}; agents not named get ``default``."""
+  caps = {"ppo": float(default), "sac": float(default)}
+  for item in filter(None, (t.strip() for t in text.split(","))):
+    agent, sep, value = item.partition(":")
+    try:
+      seconds = float(value)
+    except ValueError:
+      seconds = float("nan")
+    if not sep or agent not in caps or not seconds > 0:
+      raise SystemExit(f"bench.py: --brax-caps wants AGENT:SECONDS with AGENT ppo or sac and "
+                       f"SECONDS > 0, got {item!r}")
+    caps[agent] = seconds
+  return caps
+
+
 def main(argv=None):
   p = argparse.ArgumentParser(description="hyperjax benchmarks")
   p.add_argument("--out", default=os.path.join("runs", "bench"))
@@ -356,6 +384,9 @@ def main(argv=None):
                  help="comma list of: env,train,brax,seeds,det (determinism)")
   p.add_argument("--threshold", type=float, default=6000.0)
   p.add_argument("--time-cap", type=float, default=600.0, help="seconds per time-to-threshold run")
+  p.add_argument("--brax-caps", default="", metavar="AGENT:S,...",
+                 help="per-agent time caps of the brax part, e.g. ppo:300,sac:150 (default: "
+                      "--time-cap for both)")
   p.add_argument("--preset", default="fast")
   p.add_argument("--ours-run", default=None, metavar="RUN_DIR",
                  help="take our time-to-threshold from this finished pretrain run (instead of "
@@ -364,6 +395,7 @@ def main(argv=None):
   p.add_argument("--env-steps", type=int, default=100)
   p.add_argument("--seed-counts", default="1,4,8,16", help="seed counts of the seed-scaling part")
   args = p.parse_args(argv)
+  caps = parse_caps(args.brax_caps, args.time_cap)   # a bad cap fails before anything runs
   os.makedirs(args.out, exist_ok=True)
   log = lambda s: (print(s), sys.stdout.flush())
   info = dict(date=datetime.date.today().isoformat(), jax=jax.__version__,
@@ -395,10 +427,9 @@ def main(argv=None):
     results["ours"] = bench_ours(preset, threshold, args.time_cap, 1, log, env_name)
     save()
   if "brax" in parts:
-    results["brax_ppo"] = bench_brax("ppo", threshold, args.time_cap, log, tiny=args.tiny)
-    save()
-    results["brax_sac"] = bench_brax("sac", threshold, args.time_cap, log, tiny=args.tiny)
-    save()
+    for agent in ("ppo", "sac"):
+      results[f"brax_{agent}"] = bench_brax(agent, threshold, caps[agent], log, tiny=args.tiny)
+      save()
   if "seeds" in parts:
     def save_seed_rows(rows):
       results["seeds"] = rows

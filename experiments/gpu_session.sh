@@ -1,13 +1,13 @@
 #!/usr/bin/env bash
 # The GPU measurements of one device session, as three calls of under 10 minutes each on one warm
 # machine (each call's limit), run as `bash experiments/gpu_session.sh STAGE`:
-#   1: pretrain the LLPs (PRESET=fast, 2 seeds under vmap, time-limited), then the transfer goal
-#      run's fine-tune half: 4 directions x 5 seeds x 1.04M env steps (the preset's 1,024,000
-#      rounded up to whole chunks; 0.91M when this first ran) as one vmapped program.
-#   2: the goal run's hlp half (same shape), the zero-shot evaluation, and GPU determinism with
-#      XLA's deterministic ops.
-#   3: Brax's own PPO and SAC time-to-threshold on the same env and card, next to our pretrain
-#      run; seed scaling (1, 4, 8, 16 seeds under vmap) with compile time and peak memory.
+#   1: pretrain the LLPs (PRESET=fast, 2 seeds under vmap, time-limited); seed scaling (1, 4, 16
+#      seeds under vmap) with compile time and each program's device memory.
+#   2: the transfer goal run: 4 directions x {hlp, finetune} x 5 seeds x 1.04M env steps (the
+#      preset's 1,024,000 rounded up to whole chunks), one command; both methods' programs
+#      compile together before the first runs. Its command wall-clock is the goal's number.
+#   3: the zero-shot evaluation of the same LLP, directions and seeds; Brax's own PPO and SAC
+#      time-to-threshold on the same env and card, next to our pretrain run (PPO_CAP, SAC_CAP s).
 # The run directories come back as tarballs under $OUT (runs/pre also as the LLP for later stages
 # on a fresh machine: unpack it into gpu-carry/ and carry that). TINY=1: the same steps at CPU
 # scale (point env, smoke preset) to check the script.
@@ -15,21 +15,22 @@ set -u
 export PYTHONWARNINGS=ignore PYTHONUNBUFFERED=1
 OUT=${OUT:-runs/gpu-out}; mkdir -p "$OUT"
 STAGE=${1:?usage: gpu_session.sh 1|2|3}
-CACHE="--compile-cache ${COMPILE_CACHE:-/tmp/hyperjax-jcc}"
 if [ "${TINY:-0}" = 1 ]; then
   PRE="--preset smoke --env point"; TR="--preset smoke"; BENCH="--tiny"; CAP=20; TCAP=60
+  COUNTS=1,2
 else
-  PRE="--preset fast"; TR="--preset fast"; BENCH=""; CAP=${CAP:-110}; TCAP=${TCAP:-400}
+  PRE="--preset fast"; TR="--preset fast"; BENCH=""; CAP=${CAP:-110}; TCAP=${TCAP:-290}
+  COUNTS=${COUNTS:-1,4,16}
 fi
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader 2>/dev/null || true
 python -c "import jax; print('jax', jax.__version__, jax.devices()[0].device_kind)"
 date -u +%FT%TZ
 [ -d runs/pre/llp ] || { [ -f gpu-carry/pre.tgz ] && tar xzf gpu-carry/pre.tgz; }
 
-transfer() {   # METHOD OUTDIR
+transfer() {   # METHODS OUTDIR TIMEOUT
   local t0; t0=$(date +%s)
-  timeout $((TCAP + 30)) python -m hyperjax transfer --dir all --method "$1" --llp runs/pre $TR \
-    --seeds "${SEEDS:-5}" --out "$2" --force --time-limit "$TCAP" --ckpt-every 0 $CACHE 2>&1 \
+  timeout "$3" python -m hyperjax transfer --dir all --method "$1" --llp runs/pre $TR \
+    --seeds "${SEEDS:-5}" --out "$2" --force --time-limit "$TCAP" --ckpt-every 0 2>&1 \
     | tee "$OUT/$(basename "$2").log"
   echo "transfer $1 command wall: $(( $(date +%s) - t0 )) s" | tee -a "$OUT/$(basename "$2").log"
   tar czf "$OUT/$(basename "$2").tgz" --exclude=ckpt --exclude=tb "$2"
@@ -39,18 +40,18 @@ case "$STAGE" in
   1)
     t0=$(date +%s)
     timeout $((CAP + 120)) python -m hyperjax pretrain $PRE --seeds 2 --out runs/pre --force \
-      --time-limit "$CAP" --ckpt-every 0 $CACHE 2>&1 | tee "$OUT/pre.log"
+      --time-limit "$CAP" --ckpt-every 0 2>&1 | tee "$OUT/pre.log"
     echo "pretrain command wall: $(( $(date +%s) - t0 )) s" | tee -a "$OUT/pre.log"
     tar czf "$OUT/pre.tgz" runs/pre/config.json runs/pre/metrics.csv runs/pre/llp
-    transfer finetune runs/tr-finetune ;;
-  2)
-    transfer hlp runs/tr-hlp
-    transfer zeroshot runs/tr-zeroshot
-    XLA_FLAGS=--xla_gpu_deterministic_ops=true timeout 120 python experiments/bench.py $BENCH \
-      --parts det --out "$OUT/det" 2>&1 | tee "$OUT/det.log" ;;
+    timeout "${SEEDS_TIMEOUT:-330}" python experiments/bench.py $BENCH --parts seeds \
+      --seed-counts "$COUNTS" --out "$OUT/seeds" 2>&1 | tee "$OUT/seeds.log" ;;
+  2)   # no compile cache: the goal counts compilation
+    transfer hlp,finetune runs/tr-goal "${GOAL_TIMEOUT:-575}" ;;
   3)
-    timeout $((3 * ${BCAP:-130} + 260)) python experiments/bench.py $BENCH --parts brax,seeds \
-      --time-cap "${BCAP:-130}" --ours-run runs/pre --out "$OUT/bench" 2>&1 | tee "$OUT/bench.log" ;;
+    transfer zeroshot runs/tr-zeroshot 120
+    timeout $((${PPO_CAP:-300} + ${SAC_CAP:-150} + 120)) python experiments/bench.py $BENCH --parts brax \
+      --brax-caps "ppo:${PPO_CAP:-300},sac:${SAC_CAP:-150}" --ours-run runs/pre --out "$OUT/bench" 2>&1 \
+      | tee "$OUT/bench.log" ;;
   *) echo "unknown stage $STAGE (expected 1, 2 or 3)" >&2; exit 2 ;;
 esac
 date -u +%FT%TZ

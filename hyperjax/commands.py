@@ -7,6 +7,7 @@ import dataclasses
 import glob
 import json
 import os
+import time
 import warnings
 
 import jax
@@ -76,7 +77,7 @@ def pretrain(args) -> str:
     writer.close()
   checkpoint.save_tree(os.path.join(run_dir, "llp"), checkpoint.llp_tree(result.state.learner))
   print(f"[pretrain] wrote {run_dir}/llp (LLP params + observation statistics), "
-        f"{run_dir}/metrics.csv; wall {result.wall_s:.1f}s (chunk compile {result.compile_s:.1f}s)")
+        f"{run_dir}/metrics.csv; wall {result.wall_s:.1f}s (compile {result.compile_s:.1f}s)")
   return run_dir
 
 
@@ -156,8 +157,10 @@ def parse_methods(text: str) -> list[str]:
 
 def transfer(args) -> str:
   """Runs each method on every (direction, seed) as one vmapped program; returns the run dir."""
-  from hyperjax.runner import run_training, stack_hparams
+  from hyperjax.runner import (PROGRAMS, compile_programs, lower_programs, run_training,
+                               stack_hparams)
   from hyperjax.transfer import check_llp_fits, llp_index, make_policy
+  t_start = time.perf_counter()
   resume = getattr(args, "resume", None)
   if resume:
     run_dir, meta = _resume_meta(resume, "transfer")
@@ -189,6 +192,9 @@ def transfer(args) -> str:
     env = build_env(cfg0)
   check_llp_fits(llp_cfg, frozen_all, env.observation_size, env.action_size)
   n_llp = jax.tree.leaves(frozen_all)[0].shape[0]
+  if "mixture" in methods and n_llp < 2:
+    raise UsageError(f"--method mixture needs an LLP run with >= 2 seeds; {llp_dir} has 1 "
+                     f"(pretrain with --seeds 2 or more)")
   ckpt_every = _ckpt_every(args)
   if not resume:
     seeds = [cfg0.seed + i for i in range(args.seeds)]
@@ -212,30 +218,40 @@ def transfer(args) -> str:
       raise UsageError(f"{run_dir} is already complete; nothing to resume")
     if ckpt_of[pending[0]] is None:   # killed before the method's first checkpoint: redo it
       writer.truncate(max(done.values(), default=len(",".join(runio.METRIC_COLUMNS)) + 1))
+  pending = [m for m in methods if m not in done]
+  specs = {}
+  for method in pending:
+    cfg = cfgs[method]
+    policy = make_policy(cfg, llp_cfg, env.observation_size, env.action_size, n_llp)
+    method_frozen = frozen
+    if method == "mixture":   # every LLP seed of the pretrain run, for every batch element
+      method_frozen = {"llps": jax.tree.map(
+          lambda x: np.broadcast_to(x, (len(batch),) + x.shape), frozen_all)}
+    hps = stack_hparams([dataclasses.replace(cfg, direction=d).hparams() for d, _ in batch])
+    label = method_label(cfg)
+    labels = [dict(method=label, direction=d, seed=s) for d, s in batch]
+    specs[method] = (cfg, policy, _keys([s for _, s in batch]), hps, method_frozen, labels)
+  # Every method's programs compile at once, before the first method runs: XLA compiles them
+  # concurrently (it releases the GIL), so several methods take about one method's compile time.
+  t_compile = time.perf_counter()
+  lowered = [lower_programs(specs[m][0], env, *specs[m][1:5],
+                            names=PROGRAMS if m != "zeroshot" else ("init", "evaluate"))
+             for m in pending]
+  programs = dict(zip(pending, compile_programs(lowered)))
+  print(f"[transfer] compiled the programs of {', '.join(pending)} together in "
+        f"{time.perf_counter() - t_compile:.1f}s")
   try:
-    for method in methods:
-      if method in done:
-        continue
-      cfg = cfgs[method]
-      policy = make_policy(cfg, llp_cfg, env.observation_size, env.action_size, n_llp)
-      method_frozen = frozen
-      if method == "mixture":   # every LLP seed of the pretrain run, for every batch element
-        if n_llp < 2:
-          raise UsageError(f"--method mixture needs an LLP run with >= 2 seeds; {llp_dir} has 1 "
-                           f"(pretrain with --seeds 2 or more)")
-        method_frozen = {"llps": jax.tree.map(
-            lambda x: np.broadcast_to(x, (len(batch),) + x.shape), frozen_all)}
-      hps = stack_hparams([dataclasses.replace(cfg, direction=d).hparams() for d, _ in batch])
-      label = method_label(cfg)
-      labels = [dict(method=label, direction=d, seed=s) for d, s in batch]
-      keys = _keys([s for _, s in batch])
+    for method in pending:
+      cfg, policy, keys, hps, method_frozen, labels = specs[method]
+      label = labels[0]["method"]
       if method == "zeroshot":
-        _zeroshot(cfg, env, policy, keys, hps, method_frozen, labels, writer)
+        _zeroshot(cfg, programs[method], labels, writer)
       else:
         result = run_training(cfg, env, policy, keys, hps, method_frozen, labels, writer=writer,
                               quiet=args.quiet, title=method, time_limit_s=args.time_limit,
                               ckpt_dir=os.path.join(run_dir, "ckpt", method),
-                              ckpt_every=ckpt_every, resume=bool(resume))
+                              ckpt_every=ckpt_every, resume=bool(resume),
+                              programs=programs.pop(method))
         checkpoint.save_tree(os.path.join(run_dir, label), result.state.learner.policy)
         stats = result.state.learner.obs_stats
         checkpoint.save_tree(os.path.join(run_dir, f"{label}-obs_stats"),
@@ -246,19 +262,19 @@ def transfer(args) -> str:
       os.replace(done_path + ".tmp", done_path)
   finally:
     writer.close()
-  print(f"[transfer] wrote {run_dir}/metrics.csv and params of {', '.join(methods)}")
+  print(f"[transfer] wrote {run_dir}/metrics.csv and params of {', '.join(methods)}; "
+        f"{time.perf_counter() - t_start:.1f}s in all")
   return run_dir
 
 
-def _zeroshot(cfg, env, policy, keys, hps, frozen, labels, writer):
+def _zeroshot(cfg, programs, labels, writer):
   """The frozen LLP evaluated only: one row at the start and one at the end of the budget."""
-  import time
   from hyperjax.runner import _rows
-  from hyperjax.train import eval_env_steps, make_train
+  from hyperjax.train import eval_env_steps
   t0 = time.perf_counter()
-  trainer = make_train(cfg, env, policy)
-  state = jax.jit(jax.vmap(trainer.init))(keys, hps, frozen)
-  metrics = jax.device_get(jax.jit(jax.vmap(trainer.evaluate))(state, hps, frozen))
+  keys, hps, frozen = programs.keys, programs.hparams, programs.frozen
+  state = programs.compiled["init"](keys, hps, frozen)
+  metrics = jax.device_get(programs.compiled["evaluate"](state, hps, frozen))
   wall = time.perf_counter() - t0
   steps = eval_env_steps(cfg)
   writer.write(_rows(labels, metrics, 0, wall) + _rows(labels, metrics, steps[-1], wall))

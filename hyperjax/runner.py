@@ -12,6 +12,7 @@ import dataclasses
 import math
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from typing import Callable, Sequence
 
 import jax
@@ -32,21 +33,120 @@ class RunResult:
   final: dict
   wall_s: float
   compile_s: float
+  memory: dict = dataclasses.field(default_factory=dict)   # of the chunk: ``program_memory``
 
 
 def stack_hparams(hps: Sequence) -> object:
   return jax.tree.map(lambda *xs: jnp.stack(xs), *hps)
 
 
+def _fmt_memory(memory: dict) -> str:
+  if not memory.get("peak_bytes"):
+    return ""
+  return f", chunk needs {memory['peak_bytes'] / 2**30:.2f} GiB of device memory"
+
+
 def _fmt_steps(n: float) -> str:
   return f"{n / 1e6:.2f}M" if n >= 1e6 else f"{n / 1e3:.1f}k"
+
+
+PROGRAMS = ("init", "warmup", "chunk", "evaluate")
+
+
+@dataclasses.dataclass
+class Programs:
+  """A batch of runs' compiled programs and (device-placed) inputs, ready for ``run_training``.
+
+  ``compile_programs`` builds several of these at once: a transfer run compiles every method's
+  programs concurrently before the first method starts (XLA releases the GIL while it
+  compiles), and ``run_training`` then starts at once."""
+  trainer: object
+  keys: object
+  hparams: object
+  frozen: object
+  state_shape: object     # the TrainState's tree of jax.ShapeDtypeStruct
+  compiled: dict          # name -> jax.stages.Compiled
+  compile_s: float = 0.0  # wall-clock of the compile phase that built these
+  memory: dict = dataclasses.field(default_factory=dict)
+
+
+def lower_programs(cfg, env, policy, keys, hparams, frozen,
+                   names: Sequence[str] = PROGRAMS) -> tuple[Programs, dict]:
+  """Traces and lowers the batched programs (this thread: tracing holds the GIL); returns the
+  Programs (not compiled yet) and ``{name: Lowered}``."""
+  from hyperjax import sharding
+  trainer = make_train(cfg, env, policy)
+  # Several devices: the batch axis (seeds x directions) is split across them with a Mesh and
+  # NamedSharding; the same code runs on one device unchanged.
+  mesh = sharding.make_mesh()
+  if mesh.devices.size > 1:
+    sharding.check_batch_size(keys.shape[0], mesh)
+    keys, hparams, frozen = sharding.shard_batch((keys, hparams, frozen), mesh, in_axes=0)
+    batched_jit = lambda fn, donate=(): sharding.sharded_jit(fn, mesh, 0, donate)
+  else:
+    batched_jit = lambda fn, donate=(): jax.jit(jax.vmap(fn), donate_argnums=donate)
+
+  # The chunk runs inside a length-1 lax.scan, as in ``trainer.train``, so that XLA compiles the
+  # same loop body in both paths.
+  def one_chunk(state, hp, frozen):
+    state, metrics = jax.lax.scan(lambda s, _: trainer.chunk(s, hp, frozen), state, None, length=1)
+    return state, jax.tree.map(lambda x: x[0], metrics)
+
+  jits = dict(init=batched_jit(trainer.init), warmup=batched_jit(trainer.warmup, 0),
+              chunk=batched_jit(one_chunk, 0), evaluate=batched_jit(trainer.evaluate))
+  state = jax.eval_shape(jits["init"], keys, hparams, frozen)
+  lowered = {}
+  for name in names:
+    args = (keys, hparams, frozen) if name == "init" else (state, hparams, frozen)
+    lowered[name] = jits[name].lower(*args)
+  return Programs(trainer, keys, hparams, frozen, state, {}), lowered
+
+
+def program_memory(compiled) -> dict:
+  """Device memory of one compiled program from XLA's buffer assignment, in bytes: its inputs,
+  outputs, temporaries, and the peak (inputs + outputs - donated aliases + temporaries)."""
+  try:
+    m = compiled.memory_analysis()
+  except Exception:   # a backend without buffer statistics
+    return {}
+  if m is None:
+    return {}
+  peak = (m.argument_size_in_bytes + m.output_size_in_bytes - m.alias_size_in_bytes
+          + m.temp_size_in_bytes)
+  return dict(argument_bytes=int(m.argument_size_in_bytes), output_bytes=int(m.output_size_in_bytes),
+              alias_bytes=int(m.alias_size_in_bytes), temp_bytes=int(m.temp_size_in_bytes),
+              peak_bytes=int(peak))
+
+
+def compile_programs(batches: Sequence[tuple[Programs, dict]]) -> list[Programs]:
+  """Compiles every lowered program of every batch concurrently, one thread each; fills in each
+  Programs' ``compiled``, ``compile_s`` (the whole phase's wall-clock) and ``memory`` (of its
+  chunk, the program that holds the training state)."""
+  t0 = time.perf_counter()
+  jobs = [(programs, name, low) for programs, lowered in batches for name, low in lowered.items()]
+  with ThreadPoolExecutor(max_workers=max(len(jobs), 1)) as pool:
+    futures = [pool.submit(low.compile) for _, _, low in jobs]
+    for (programs, name, _), future in zip(jobs, futures):
+      programs.compiled[name] = future.result()
+  wall = time.perf_counter() - t0
+  for programs, _ in batches:
+    programs.compile_s = wall
+    if "chunk" in programs.compiled:
+      programs.memory = program_memory(programs.compiled["chunk"])
+  return [programs for programs, _ in batches]
+
+
+def prepare(cfg, env, policy, keys, hparams, frozen, names: Sequence[str] = PROGRAMS) -> Programs:
+  """``lower_programs`` then ``compile_programs`` for one batch of runs."""
+  return compile_programs([lower_programs(cfg, env, policy, keys, hparams, frozen, names)])[0]
 
 
 def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict], *,
                  writer=None, quiet: bool = False, title: str = "train",
                  on_chunk: Callable | None = None, log=print,
                  time_limit_s: float | None = None, ckpt_dir: str | None = None,
-                 ckpt_every: int = 0, resume: bool = False) -> RunResult:
+                 ckpt_every: int = 0, resume: bool = False,
+                 programs: Programs | None = None) -> RunResult:
   """Runs init, warm-up, ``num_chunks`` chunks and the final evaluation for a batch of runs.
 
   Args:
@@ -54,42 +154,33 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
       B (or {}). labels: B dicts with ``method``, ``direction``, ``seed`` for the metric rows.
     on_chunk: called as ``on_chunk(chunk_index, state)`` after each chunk.
     time_limit_s: stop after the first chunk that ends past this wall-clock budget (compile
-      included); the final evaluation still runs and the rows say how far the run got.
+      included, unless ``programs`` were compiled beforehand); the final evaluation still runs
+      and the rows say how far the run got.
     ckpt_dir, ckpt_every: save the whole training state every ``ckpt_every`` chunks (0: never).
     resume: continue from the newest complete checkpoint in ``ckpt_dir`` (if any); metrics.csv
       is cut back to what it held at that checkpoint, so the finished run's rows and params are
       those of an uninterrupted run (bitwise on the CPU).
+    programs: this batch's programs from ``prepare``/``compile_programs`` (compiled beforehand,
+      e.g. alongside another method's); None compiles them here, concurrently. The wall-clock
+      in the rows counts from this call.
 
   Raises:
     NonFiniteError: a loss or parameter became non-finite (message names step and quantity).
   """
-  from hyperjax import checkpoint, sharding
-  trainer = make_train(cfg, env, policy)
+  from hyperjax import checkpoint
   t0 = time.perf_counter()
-  # Several devices: the batch axis (seeds x directions) is split across them with a Mesh and
-  # NamedSharding; the same code runs on one device unchanged.
-  mesh = sharding.make_mesh()
-  if mesh.devices.size > 1:
-    sharding.check_batch_size(len(labels), mesh)
-    keys, hparams, frozen = sharding.shard_batch((keys, hparams, frozen), mesh, in_axes=0)
-    batched_jit = lambda fn, donate=(): sharding.sharded_jit(fn, mesh, 0, donate)
-  else:
-    batched_jit = lambda fn, donate=(): jax.jit(jax.vmap(fn), donate_argnums=donate)
-  init = batched_jit(trainer.init)
-  warmup = batched_jit(trainer.warmup, 0)
-  # The chunk runs inside a length-1 lax.scan, as in ``trainer.train``, so that XLA compiles the
-  # same loop body in both paths.
-  def one_chunk(state, hp, frozen):
-    state, metrics = jax.lax.scan(lambda s, _: trainer.chunk(s, hp, frozen), state, None, length=1)
-    return state, jax.tree.map(lambda x: x[0], metrics)
-  chunk = batched_jit(one_chunk, 0)
-  evaluate = batched_jit(trainer.evaluate)
+  ahead = programs is not None
+  if programs is None:
+    programs = prepare(cfg, env, policy, keys, hparams, frozen)
+  keys, hparams, frozen = programs.keys, programs.hparams, programs.frozen
+  init, warmup = programs.compiled["init"], programs.compiled["warmup"]
+  chunk_compiled, evaluate = programs.compiled["chunk"], programs.compiled["evaluate"]
+  compile_s = programs.compile_s
 
   start_chunk, wall_offset = 0, 0.0
   restored = checkpoint.latest_state(ckpt_dir) if (resume and ckpt_dir) else None
   if restored is not None:
-    template = jax.eval_shape(init, keys, hparams, frozen)
-    state, progress = checkpoint.load_state(restored, template)
+    state, progress = checkpoint.load_state(restored, programs.state_shape)
     start_chunk, wall_offset = progress["chunks_done"], progress["wall_s"]
     if writer is not None:
       writer.truncate(progress["metrics_bytes"])
@@ -98,9 +189,6 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
   else:
     state = init(keys, hparams, frozen)
     state = jax.tree.map(jnp.copy, state)   # un-alias brax's shared reset arrays before donating
-  t_compile = time.perf_counter()
-  chunk_compiled = chunk.lower(state, hparams, frozen).compile()
-  compile_s = time.perf_counter() - t_compile
   if restored is None:
     state = warmup(state, hparams, frozen)
   steps_at = eval_env_steps(cfg)
@@ -110,7 +198,8 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
   if not quiet:
     log(f"[{title}] {batch} run(s) in one program: {cfg.num_chunks} chunks x "
         f"{cfg.iters_per_chunk} iterations x {cfg.num_envs} envs = {_fmt_steps(total)} env steps "
-        f"each; chunk compiled in {compile_s:.1f}s")
+        f"each; programs compiled {'beforehand, with the others, ' if ahead else ''}in "
+        f"{compile_s:.1f}s{_fmt_memory(programs.memory)}")
   t_loop = time.perf_counter()
   for k in range(start_chunk, cfg.num_chunks):
     state, metrics = chunk_compiled(state, hparams, frozen)
@@ -154,7 +243,7 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
     ret = np.asarray(final["eval_return"])
     log(f"[{title}] done in {wall:.1f}s: final eval return {ret.mean():.1f} "
         f"(min {ret.min():.1f}, max {ret.max():.1f} over {batch})")
-  return RunResult(state, rows, final, wall, compile_s)
+  return RunResult(state, rows, final, wall, compile_s, programs.memory)
 
 
 def _rows(labels, metrics, env_steps, wall):

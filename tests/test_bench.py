@@ -63,7 +63,12 @@ def test_bench_seed_scaling_is_relative_to_one_seed(bench):
   for r in rows:
     assert r["chunk_s"] > 0 and math.isfinite(r["chunk_s"])
     assert r["ratio_to_1"] == pytest.approx(r["chunk_s"] / rows[0]["chunk_s"])
+    # The chunk program holds every seed's replay buffer (point env: 4-dim obs, 2-dim action).
+    assert r["buffer_gb"] == pytest.approx(32_768 * r["seeds"] * 4 * 13 / 2**30)
+    assert r["chunk_memory_gb"] >= r["buffer_gb"]
+  assert rows[1]["chunk_memory_gb"] > 1.8 * rows[0]["chunk_memory_gb"]
   assert "| seeds | s per chunk | ratio to 1 seed |" in table
+  assert "| chunk program memory (GiB) |" in table
 
 
 def test_seed_scaling_hands_over_its_rows_after_every_seed_count():
@@ -134,3 +139,29 @@ def test_pick_flags_takes_the_fastest_same_learning_variant_only_past_the_margin
   assert pick({base: 10.0, unroll: 5.0, bf16_unroll: 6.0}) == "--update-unroll 4"
   assert pick({base: 10.0, unroll: 9.5}) == ""          # within the 10% margin
   assert pick({unroll: 1.0}) == ""                       # no baseline to compare with
+
+
+def _bench_module():
+  spec = importlib.util.spec_from_file_location("bench", os.path.join(REPO, "experiments",
+                                                                      "bench.py"))
+  module = importlib.util.module_from_spec(spec)
+  spec.loader.exec_module(module)
+  return module
+
+
+def test_brax_caps_per_agent_and_their_errors():
+  bench = _bench_module()
+  assert bench.parse_caps("", 600) == {"ppo": 600.0, "sac": 600.0}
+  assert bench.parse_caps("ppo:300, sac:150", 600) == {"ppo": 300.0, "sac": 150.0}
+  assert bench.parse_caps("sac:90", 600) == {"ppo": 600.0, "sac": 90.0}
+  for bad in ("ppo", "td3:10", "ppo:-1", "ppo:ten"):
+    with pytest.raises(SystemExit, match="--brax-caps wants AGENT:SECONDS"):
+      bench.parse_caps(bad, 600)
+
+
+def test_bench_bad_brax_caps_is_a_one_line_error(tmp_path):
+  proc = _run("bench.py", "--tiny", "--parts", "brax", "--brax-caps", "td3:5",
+              "--out", str(tmp_path / "b"), timeout=120)
+  assert proc.returncode != 0
+  assert proc.stderr.strip().splitlines()[-1].startswith("bench.py: --brax-caps wants")
+  assert not (tmp_path / "b" / "bench.json").exists()

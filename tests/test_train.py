@@ -15,7 +15,8 @@ import pytest
 from hyperjax.config import make_config
 from hyperjax.ddpg import make_actor_policy
 from hyperjax.envs import make_env
-from hyperjax.runner import run_training, stack_hparams
+from hyperjax.runner import (compile_programs, lower_programs, program_memory, run_training,
+                             stack_hparams)
 from hyperjax.train import make_train
 
 ATOL = 2e-3   # parameters are O(0.1)
@@ -88,6 +89,40 @@ def test_host_loop_matches_single_call():
                              metrics["chunks"]["eval_return"][0], rtol=RTOL)
   np.testing.assert_allclose(res.rows[-1]["eval_return"], metrics["final"]["eval_return"][0],
                              rtol=RTOL)
+
+
+def test_programs_compiled_together_give_the_same_runs():
+  """Transfer compiles several batches' programs concurrently before running them: each run must
+  be bitwise what compiling it alone gives (same programs, same inputs, same device)."""
+  cfg, env, policy = _setup(steps=6_400)
+  batches = []
+  for seeds in ([3], [4, 5]):
+    keys = jnp.stack([jax.random.PRNGKey(s) for s in seeds])
+    batches.append((keys, stack_hparams([cfg.hparams()] * len(seeds)),
+                    [dict(method="pretrain", direction="any", seed=s) for s in seeds]))
+  together = compile_programs([lower_programs(cfg, env, policy, k, h, {}) for k, h, _ in batches])
+  assert set(together[0].compiled) == {"init", "warmup", "chunk", "evaluate"}
+  for (keys, hps, labels), programs in zip(batches, together):
+    ahead = run_training(cfg, env, policy, keys, hps, {}, labels, quiet=True, programs=programs)
+    alone = run_training(cfg, env, policy, keys, hps, {}, labels, quiet=True)
+    chex.assert_trees_all_equal(ahead.state.learner.policy, alone.state.learner.policy)
+    assert [r["eval_return"] for r in ahead.rows] == [r["eval_return"] for r in alone.rows]
+
+
+def test_program_memory_counts_the_replay_buffers_of_every_seed():
+  cfg, env, policy = _setup(steps=6_400)
+  peaks = []
+  for n in (1, 2):
+    keys = jnp.stack([jax.random.PRNGKey(s) for s in range(n)])
+    programs, lowered = lower_programs(cfg, env, policy, keys, stack_hparams([cfg.hparams()] * n),
+                                       {}, names=("chunk",))
+    memory = program_memory(lowered["chunk"].compile())
+    # The chunk's inputs hold each seed's buffer: obs, next_obs (2 x 4 floats), action (2),
+    # reward, terminated, done: 13 x 4 bytes per transition, at least.
+    assert memory["argument_bytes"] >= n * cfg.buffer_size * 13 * 4, memory
+    assert memory["peak_bytes"] >= memory["argument_bytes"]
+    peaks.append(memory["peak_bytes"])
+  assert 1.8 < peaks[1] / peaks[0] < 2.2, peaks
 
 
 def test_chunk_is_traced_once():
