@@ -280,6 +280,7 @@ def bench_seed_scaling(preset, counts, log, env_name="ant", chunks=3, on_rows=No
     log(f"seed scaling: {seeds} seeds: {per_chunk:.2f}s per chunk "
         f"({rows[-1]['ratio_to_1']:.2f}x {counts[0]} seed(s)), compile {result.compile_s:.1f}s, "
         f"chunk program {chunk_gb:.2f} GiB")
+    result = None   # frees this count's training state (its replay buffers) before the next
     if on_rows is not None:
       on_rows(rows)
   return rows

@@ -33,7 +33,9 @@ transfer() {   # METHODS OUTDIR TIMEOUT
     --seeds "${SEEDS:-5}" --out "$2" --force --time-limit "$TCAP" --ckpt-every 0 2>&1 \
     | tee "$OUT/$(basename "$2").log"
   echo "transfer $1 command wall: $(( $(date +%s) - t0 )) s" | tee -a "$OUT/$(basename "$2").log"
-  tar czf "$OUT/$(basename "$2").tgz" --exclude=ckpt --exclude=tb "$2"
+  # Config and metrics only: 20 runs' params can pass the 16 MB a returned file may have (the
+  # first H100 goal run's tarball did, and its per-direction metrics were lost with the machine).
+  tar czf "$OUT/$(basename "$2").tgz" "$2/config.json" "$2/metrics.csv"
 }
 
 case "$STAGE" in

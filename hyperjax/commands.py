@@ -157,8 +157,7 @@ def parse_methods(text: str) -> list[str]:
 
 def transfer(args) -> str:
   """Runs each method on every (direction, seed) as one vmapped program; returns the run dir."""
-  from hyperjax.runner import (PROGRAMS, compile_programs, lower_programs, run_training,
-                               stack_hparams)
+  from hyperjax.runner import PROGRAMS, Compiler, run_training, stack_hparams
   from hyperjax.transfer import check_llp_fits, llp_index, make_policy
   t_start = time.perf_counter()
   resume = getattr(args, "resume", None)
@@ -231,15 +230,15 @@ def transfer(args) -> str:
     label = method_label(cfg)
     labels = [dict(method=label, direction=d, seed=s) for d, s in batch]
     specs[method] = (cfg, policy, _keys([s for _, s in batch]), hps, method_frozen, labels)
-  # Every method's programs compile at once, before the first method runs: XLA compiles them
-  # concurrently (it releases the GIL), so several methods take about one method's compile time.
-  t_compile = time.perf_counter()
-  lowered = [lower_programs(specs[m][0], env, *specs[m][1:5],
-                            names=PROGRAMS if m != "zeroshot" else ("init", "evaluate"))
-             for m in pending]
-  programs = dict(zip(pending, compile_programs(lowered)))
+  # Every method's programs compile at once, before the first method runs, concurrently (see
+  # runner.Compiler): several methods take about one method's compile time.
+  compiler = Compiler()
+  programs = {m: compiler.add(specs[m][0], env, *specs[m][1:5],
+                              names=PROGRAMS if m != "zeroshot" else ("init", "evaluate"))
+              for m in pending}
+  compiler.finish()
   print(f"[transfer] compiled the programs of {', '.join(pending)} together in "
-        f"{time.perf_counter() - t_compile:.1f}s")
+        f"{programs[pending[0]].compile_s:.1f}s (tracing included)")
   try:
     for method in pending:
       cfg, policy, keys, hps, method_frozen, labels = specs[method]

@@ -57,23 +57,24 @@ PROGRAMS = ("init", "warmup", "chunk", "evaluate")
 class Programs:
   """A batch of runs' compiled programs and (device-placed) inputs, ready for ``run_training``.
 
-  ``compile_programs`` builds several of these at once: a transfer run compiles every method's
-  programs concurrently before the first method starts (XLA releases the GIL while it
-  compiles), and ``run_training`` then starts at once."""
+  A ``Compiler`` builds several of these at once: a transfer run compiles every method's
+  programs before the first method starts, all concurrently, and ``run_training`` then starts
+  at once."""
   trainer: object
   keys: object
   hparams: object
   frozen: object
   state_shape: object     # the TrainState's tree of jax.ShapeDtypeStruct
   compiled: dict          # name -> jax.stages.Compiled
-  compile_s: float = 0.0  # wall-clock of the compile phase that built these
+  compile_s: float = 0.0  # wall-clock of the compile phase that built these (tracing included)
   memory: dict = dataclasses.field(default_factory=dict)
 
 
-def lower_programs(cfg, env, policy, keys, hparams, frozen,
-                   names: Sequence[str] = PROGRAMS) -> tuple[Programs, dict]:
-  """Traces and lowers the batched programs (this thread: tracing holds the GIL); returns the
-  Programs (not compiled yet) and ``{name: Lowered}``."""
+def lower_programs(cfg, env, policy, keys, hparams, frozen, names: Sequence[str] = PROGRAMS,
+                   on_lowered: Callable | None = None) -> tuple[Programs, dict]:
+  """Traces and lowers the batched programs in this thread; returns the Programs (not compiled
+  yet) and ``{name: Lowered}``. ``on_lowered(programs, name, lowered)`` is called as each one is
+  lowered (a ``Compiler`` starts compiling it while the next is traced)."""
   from hyperjax import sharding
   trainer = make_train(cfg, env, policy)
   # Several devices: the batch axis (seeds x directions) is split across them with a Mesh and
@@ -95,11 +96,15 @@ def lower_programs(cfg, env, policy, keys, hparams, frozen,
   jits = dict(init=batched_jit(trainer.init), warmup=batched_jit(trainer.warmup, 0),
               chunk=batched_jit(one_chunk, 0), evaluate=batched_jit(trainer.evaluate))
   state = jax.eval_shape(jits["init"], keys, hparams, frozen)
+  programs = Programs(trainer, keys, hparams, frozen, state, {})
   lowered = {}
-  for name in names:
+  # The chunk first: the longest compile starts earliest.
+  for name in sorted(names, key=lambda n: n != "chunk"):
     args = (keys, hparams, frozen) if name == "init" else (state, hparams, frozen)
     lowered[name] = jits[name].lower(*args)
-  return Programs(trainer, keys, hparams, frozen, state, {}), lowered
+    if on_lowered is not None:
+      on_lowered(programs, name, lowered[name])
+  return programs, lowered
 
 
 def program_memory(compiled) -> dict:
@@ -118,27 +123,56 @@ def program_memory(compiled) -> dict:
               peak_bytes=int(peak))
 
 
-def compile_programs(batches: Sequence[tuple[Programs, dict]]) -> list[Programs]:
-  """Compiles every lowered program of every batch concurrently, one thread each; fills in each
-  Programs' ``compiled``, ``compile_s`` (the whole phase's wall-clock) and ``memory`` (of its
-  chunk, the program that holds the training state)."""
-  t0 = time.perf_counter()
-  jobs = [(programs, name, low) for programs, lowered in batches for name, low in lowered.items()]
-  with ThreadPoolExecutor(max_workers=max(len(jobs), 1)) as pool:
-    futures = [pool.submit(low.compile) for _, _, low in jobs]
-    for (programs, name, _), future in zip(jobs, futures):
-      programs.compiled[name] = future.result()
-  wall = time.perf_counter() - t0
-  for programs, _ in batches:
-    programs.compile_s = wall
-    if "chunk" in programs.compiled:
-      programs.memory = program_memory(programs.compiled["chunk"])
-  return [programs for programs, _ in batches]
+class Compiler:
+  """Builds the Programs of several batches of runs at once. Each program is traced and lowered
+  in the calling thread (tracing holds Python's GIL) and compiled in a worker thread as soon as
+  it is lowered (XLA releases the GIL while it compiles), so that the programs compile
+  concurrently with each other and with the tracing of the next.
+
+      compiler = Compiler()
+      a = compiler.add(cfg_a, env, policy_a, keys, hps, frozen)
+      b = compiler.add(cfg_b, env, policy_b, keys, hps, frozen)
+      compiler.finish()   # a.compiled, b.compiled are ready
+  """
+
+  def __init__(self, max_workers: int = 8):
+    self._t0 = time.perf_counter()
+    self._pool = ThreadPoolExecutor(max_workers=max_workers)
+    self._jobs = []
+    self._batches = []
+
+  def _submit(self, programs, name, lowered):
+    self._jobs.append((programs, name, self._pool.submit(lowered.compile)))
+
+  def add(self, cfg, env, policy, keys, hparams, frozen,
+          names: Sequence[str] = PROGRAMS) -> Programs:
+    programs, _ = lower_programs(cfg, env, policy, keys, hparams, frozen, names, self._submit)
+    self._batches.append(programs)
+    return programs
+
+  def finish(self) -> list[Programs]:
+    """Waits for every compile; fills in each Programs' ``compiled``, ``compile_s`` (the whole
+    phase's wall-clock, from this Compiler's creation) and ``memory`` (of its chunk, the
+    program that holds the training state)."""
+    try:
+      for programs, name, future in self._jobs:
+        programs.compiled[name] = future.result()
+    finally:
+      self._pool.shutdown(wait=True)
+    wall = time.perf_counter() - self._t0
+    for programs in self._batches:
+      programs.compile_s = wall
+      if "chunk" in programs.compiled:
+        programs.memory = program_memory(programs.compiled["chunk"])
+    return self._batches
 
 
 def prepare(cfg, env, policy, keys, hparams, frozen, names: Sequence[str] = PROGRAMS) -> Programs:
-  """``lower_programs`` then ``compile_programs`` for one batch of runs."""
-  return compile_programs([lower_programs(cfg, env, policy, keys, hparams, frozen, names)])[0]
+  """One batch of runs' programs, compiled (concurrently: see ``Compiler``)."""
+  compiler = Compiler()
+  programs = compiler.add(cfg, env, policy, keys, hparams, frozen, names)
+  compiler.finish()
+  return programs
 
 
 def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict], *,
@@ -160,9 +194,9 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
     resume: continue from the newest complete checkpoint in ``ckpt_dir`` (if any); metrics.csv
       is cut back to what it held at that checkpoint, so the finished run's rows and params are
       those of an uninterrupted run (bitwise on the CPU).
-    programs: this batch's programs from ``prepare``/``compile_programs`` (compiled beforehand,
-      e.g. alongside another method's); None compiles them here, concurrently. The wall-clock
-      in the rows counts from this call.
+    programs: this batch's programs from ``prepare`` or a ``Compiler`` (compiled beforehand,
+      e.g. alongside another method's); None compiles them here. The wall-clock in the rows
+      counts from this call.
 
   Raises:
     NonFiniteError: a loss or parameter became non-finite (message names step and quantity).
@@ -187,8 +221,7 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
     if not quiet:
       log(f"[{title}] resumed from {restored} after chunk {start_chunk}/{cfg.num_chunks}")
   else:
-    state = init(keys, hparams, frozen)
-    state = jax.tree.map(jnp.copy, state)   # un-alias brax's shared reset arrays before donating
+    state = unalias(init(keys, hparams, frozen), (keys, hparams, frozen))
   if restored is None:
     state = warmup(state, hparams, frozen)
   steps_at = eval_env_steps(cfg)
@@ -244,6 +277,32 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
     log(f"[{title}] done in {wall:.1f}s: final eval return {ret.mean():.1f} "
         f"(min {ret.min():.1f}, max {ret.max():.1f} over {batch})")
   return RunResult(state, rows, final, wall, compile_s, programs.memory)
+
+
+def _buffers(x):
+  try:
+    return tuple(shard.data.unsafe_buffer_pointer() for shard in x.addressable_shards)
+  except Exception:   # not a device array
+    return None
+
+
+def unalias(state, inputs=()):
+  """Copies the leaves of ``state`` that share a device buffer with a leaf of ``inputs`` or with
+  an earlier leaf (brax's reset returns one array in several places; jit may forward an input
+  as an output), so that donating the state donates nothing twice and nothing else. Other
+  leaves are kept as they are: copying every leaf would hold two copies of the replay buffers
+  at once, doubling the run's peak device memory."""
+  seen = {_buffers(x) for x in jax.tree.leaves(inputs)} - {None}
+  leaves, treedef = jax.tree.flatten(state)
+  out = []
+  for x in leaves:
+    ptrs = _buffers(x)
+    if ptrs is None or ptrs in seen or 0 in ptrs:   # 0: an empty array has no buffer
+      x = jnp.copy(x)
+    else:
+      seen.add(ptrs)
+    out.append(x)
+  return jax.tree.unflatten(treedef, out)
 
 
 def _rows(labels, metrics, env_steps, wall):

@@ -15,8 +15,8 @@ import pytest
 from hyperjax.config import make_config
 from hyperjax.ddpg import make_actor_policy
 from hyperjax.envs import make_env
-from hyperjax.runner import (compile_programs, lower_programs, program_memory, run_training,
-                             stack_hparams)
+from hyperjax.runner import (Compiler, lower_programs, program_memory, run_training,
+                             stack_hparams, unalias)
 from hyperjax.train import make_train
 
 ATOL = 2e-3   # parameters are O(0.1)
@@ -100,8 +100,11 @@ def test_programs_compiled_together_give_the_same_runs():
     keys = jnp.stack([jax.random.PRNGKey(s) for s in seeds])
     batches.append((keys, stack_hparams([cfg.hparams()] * len(seeds)),
                     [dict(method="pretrain", direction="any", seed=s) for s in seeds]))
-  together = compile_programs([lower_programs(cfg, env, policy, k, h, {}) for k, h, _ in batches])
+  compiler = Compiler()
+  together = [compiler.add(cfg, env, policy, k, h, {}) for k, h, _ in batches]
+  assert compiler.finish() == together
   assert set(together[0].compiled) == {"init", "warmup", "chunk", "evaluate"}
+  assert together[0].compile_s == together[1].compile_s > 0
   for (keys, hps, labels), programs in zip(batches, together):
     ahead = run_training(cfg, env, policy, keys, hps, {}, labels, quiet=True, programs=programs)
     alone = run_training(cfg, env, policy, keys, hps, {}, labels, quiet=True)
@@ -123,6 +126,19 @@ def test_program_memory_counts_the_replay_buffers_of_every_seed():
     assert memory["peak_bytes"] >= memory["argument_bytes"]
     peaks.append(memory["peak_bytes"])
   assert 1.8 < peaks[1] / peaks[0] < 2.2, peaks
+
+
+def test_unalias_copies_shared_buffers_only():
+  """Before the state is donated: leaves sharing a buffer (with each other or with an input) get
+  their own; the others, the replay buffers among them, are not copied (no doubled memory)."""
+  ptr = lambda x: x.unsafe_buffer_pointer()
+  shared, big, hp = jnp.zeros(3), jnp.ones((1000, 8)), jnp.full((2,), 0.5)
+  state = {"a": shared, "b": shared, "buffer": big, "task": hp, "empty": jnp.zeros((0,))}
+  out = unalias(state, inputs={"task": hp})
+  assert ptr(out["a"]) == ptr(shared) and ptr(out["b"]) != ptr(shared)
+  assert ptr(out["buffer"]) == ptr(big)
+  assert ptr(out["task"]) != ptr(hp)
+  chex.assert_trees_all_equal(out, state)
 
 
 def test_chunk_is_traced_once():
