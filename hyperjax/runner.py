@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -135,7 +136,12 @@ class Compiler:
       compiler.finish()   # a.compiled, b.compiled are ready
   """
 
-  def __init__(self, max_workers: int = 8):
+  def __init__(self, max_workers: int | None = None):
+    # XLA's compiler is itself multi-threaded: about one compile per two cores. On this
+    # project's 2-core CPU one worker (tracing overlapping one compile) was fastest: 44.1 s for
+    # the cpu preset's four programs, against 48.9 s one after the other and 50.3 s with 8.
+    if max_workers is None:
+      max_workers = max(1, min(8, (os.cpu_count() or 2) // 2))
     self._t0 = time.perf_counter()
     self._pool = ThreadPoolExecutor(max_workers=max_workers)
     self._jobs = []

@@ -1,0 +1,48 @@
+#!/usr/bin/env bash
+# LLP recipe variants for time-to-6000 (issue "LLP pretraining"), one GPU call: each variant is
+# `hyperjax pretrain --preset fast --seeds 1` with one change, time-limited to CAP s (compile
+# included), one after the other on one card; a table of the final eval return, env steps and
+# throughput comes last. The predictions are written in BENCHMARKS.md before the run.
+#   A base:       PRESET=fast as it is (8 updates at batch 8192 per step of 2048 envs)
+#   B bf16:       --critic-dtype bfloat16 (critics' matmuls in bf16, f32 accumulation)
+#   C envs4096:   --num-envs 4096: twice the data per iteration, half the replay ratio
+#   D fewer-upd:  --updates-per-step 4 --batch-size 16384: the same samples, half the updates
+# TINY=1: the same at CPU scale (point env, smoke preset) to check the script.
+set -u
+export PYTHONWARNINGS=ignore PYTHONUNBUFFERED=1
+OUT=${OUT:-runs/gpu-out}; mkdir -p "$OUT"
+if [ "${TINY:-0}" = 1 ]; then
+  BASE="--preset smoke --env point"; CAP=${CAP:-10}; BIG=64; EVERY=6400; BATCH=256
+else
+  BASE="--preset fast"; CAP=${CAP:-100}; BIG=4096; EVERY=4096000; BATCH=16384
+fi
+declare -A FLAGS=(
+  [A-base]=""
+  [B-bf16]="--critic-dtype bfloat16"
+  [C-envs4096]="--num-envs $BIG --eval-every $EVERY"
+  [D-fewer-upd]="--updates-per-step 4 --batch-size $BATCH"
+)
+nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader 2>/dev/null || true
+for v in ${VARIANTS:-A-base B-bf16 C-envs4096 D-fewer-upd}; do
+  [ -n "${FLAGS[$v]+x}" ] || { echo "unknown variant $v" >&2; exit 2; }
+  timeout $((CAP + 90)) python -m hyperjax pretrain $BASE ${FLAGS[$v]} --seeds 1 --out "runs/tune-$v" \
+    --force --time-limit "$CAP" --ckpt-every 0 2>&1 | grep -v cuda_timer | tee "$OUT/tune-$v.log"
+done
+python - "$OUT" ${VARIANTS:-A-base B-bf16 C-envs4096 D-fewer-upd} <<'PY' | tee "$OUT/tune.md"
+import csv, re, sys
+out, variants = sys.argv[1], sys.argv[2:]
+print("| variant | env steps | final eval return | best eval return | train env steps/s | compile s | wall s |")
+print("|---|---:|---:|---:|---:|---:|---:|")
+for v in variants:
+  try:
+    rows = list(csv.DictReader(open(f"runs/tune-{v}/metrics.csv")))
+    log = open(f"{out}/tune-{v}.log").read()
+  except OSError:
+    print(f"| {v} | not run | | | | | |"); continue
+  rates = re.findall(r"(\d+)k steps/s", log)
+  comp = re.search(r"compile ([\d.]+)s\)", log)
+  ret = [float(r["eval_return"]) for r in rows]
+  print(f"| {v} | {int(rows[-1]['env_steps']):,} | {ret[-1]:.0f} | {max(ret):.0f} | "
+        f"{rates[-1] + 'k' if rates else '-'} | {comp.group(1) if comp else '-'} | "
+        f"{float(rows[-1]['wall_s']):.1f} |")
+PY
