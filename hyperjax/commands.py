@@ -230,16 +230,16 @@ def transfer(args) -> str:
     label = method_label(cfg)
     labels = [dict(method=label, direction=d, seed=s) for d, s in batch]
     specs[method] = (cfg, policy, _keys([s for _, s in batch]), hps, method_frozen, labels)
-  # Every method's programs compile at once, before the first method runs, concurrently (see
-  # runner.Compiler): several methods take about one method's compile time.
-  compiler = Compiler()
-  programs = {m: compiler.add(specs[m][0], env, *specs[m][1:5],
-                              names=PROGRAMS if m != "zeroshot" else ("init", "evaluate"))
-              for m in pending}
-  compiler.finish()
-  print(f"[transfer] compiled the programs of {', '.join(pending)} together in "
-        f"{programs[pending[0]].compile_s:.1f}s (tracing included)")
   try:
+    # Every method's programs compile at once, before the first method runs, concurrently (see
+    # runner.Compiler): several methods take about one method's compile time.
+    compiler = Compiler()
+    programs = {m: compiler.add(specs[m][0], env, *specs[m][1:5],
+                                names=PROGRAMS if m != "zeroshot" else ("init", "evaluate"))
+                for m in pending}
+    compiler.finish()
+    print(f"[transfer] compiled the programs of {', '.join(pending)} together in "
+          f"{programs[pending[0]].compile_s:.1f}s (tracing included)")
     for method in pending:
       cfg, policy, keys, hps, method_frozen, labels = specs[method]
       label = labels[0]["method"]
