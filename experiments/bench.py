@@ -274,7 +274,7 @@ def bench_seed_scaling(preset, counts, log, env_name="ant", chunks=3, on_rows=No
     chunk_gb = result.memory.get("peak_bytes", float("nan")) / 2**30
     rows.append(dict(seeds=seeds, chunk_s=per_chunk, compile_s=result.compile_s,
                      wall_s=result.wall_s, chunk_memory_gb=chunk_gb,
-                     buffer_gb=cfg.buffer_size * seeds * _transition_bytes(env) / 2**30,
+                     buffer_gb=seeds * _buffer_bytes(cfg, env) / 2**30,
                      peak_memory_gb=peak_memory_gb()))
     rows[-1]["ratio_to_1"] = per_chunk / rows[0]["chunk_s"]
     log(f"seed scaling: {seeds} seeds: {per_chunk:.2f}s per chunk "
@@ -286,10 +286,12 @@ def bench_seed_scaling(preset, counts, log, env_name="ant", chunks=3, on_rows=No
   return rows
 
 
-def _transition_bytes(env) -> int:
-  """Bytes of one stored transition (``hyperjax.buffer``: obs, next_obs, action, reward,
-  terminated, done; float32)."""
-  return 4 * (2 * env.observation_size + env.action_size + 3)
+def _buffer_bytes(cfg, env) -> int:
+  """Bytes of one seed's replay buffer, from the shapes ``hyperjax.buffer`` allocates."""
+  from hyperjax.buffer import make_buffer
+  buffer = make_buffer(cfg.buffer_size, cfg.num_envs, env.observation_size, env.action_size,
+                       cfg.batch_size, cfg.n_step)
+  return sum(x.size * x.dtype.itemsize for x in jax.tree.leaves(jax.eval_shape(buffer.init).data))
 
 
 def bench_determinism(preset, log, env_name="ant", steps=None):

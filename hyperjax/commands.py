@@ -210,14 +210,13 @@ def transfer(args) -> str:
         f"methods {', '.join(methods)}, {len(seeds)} seed(s) (preset {preset})")
   done_path = os.path.join(run_dir, "methods_done.json")
   done = json.load(open(done_path)) if resume and os.path.isfile(done_path) else {}
+  pending = [m for m in methods if m not in done]
   if resume:
-    ckpt_of = {m: checkpoint.latest_state(os.path.join(run_dir, "ckpt", m)) for m in methods}
-    pending = [m for m in methods if m not in done]
     if not pending:
       raise UsageError(f"{run_dir} is already complete; nothing to resume")
-    if ckpt_of[pending[0]] is None:   # killed before the method's first checkpoint: redo it
+    if checkpoint.latest_state(os.path.join(run_dir, "ckpt", pending[0])) is None:
+      # killed before the method's first checkpoint: redo it
       writer.truncate(max(done.values(), default=len(",".join(runio.METRIC_COLUMNS)) + 1))
-  pending = [m for m in methods if m not in done]
   specs = {}
   for method in pending:
     cfg = cfgs[method]

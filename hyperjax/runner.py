@@ -61,7 +61,6 @@ class Programs:
   A ``Compiler`` builds several of these at once: a transfer run compiles every method's
   programs before the first method starts, all concurrently, and ``run_training`` then starts
   at once."""
-  trainer: object
   keys: object
   hparams: object
   frozen: object
@@ -97,7 +96,7 @@ def lower_programs(cfg, env, policy, keys, hparams, frozen, names: Sequence[str]
   jits = dict(init=batched_jit(trainer.init), warmup=batched_jit(trainer.warmup, 0),
               chunk=batched_jit(one_chunk, 0), evaluate=batched_jit(trainer.evaluate))
   state = jax.eval_shape(jits["init"], keys, hparams, frozen)
-  programs = Programs(trainer, keys, hparams, frozen, state, {})
+  programs = Programs(keys, hparams, frozen, state, {})
   lowered = {}
   # The chunk first: the longest compile starts earliest.
   for name in sorted(names, key=lambda n: n != "chunk"):
