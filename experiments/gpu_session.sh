@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
 # The GPU measurements of one device session, as three calls of under 10 minutes each on one warm
 # machine (each call's limit), run as `bash experiments/gpu_session.sh STAGE`:
-#   1: pretrain the LLPs (PRESET=fast, 2 seeds under vmap, time-limited); seed scaling (1, 4, 16
-#      seeds under vmap) with compile time and each program's device memory.
+#   1: pretrain the LLPs (PRESET=fast, 2 seeds under vmap, time-limited); the zero-shot evaluation
+#      of that LLP on the four directions (ZEROSHOT=0 skips it); seed scaling (1, 4, 16 seeds under
+#      vmap) with compile time and each program's device memory.
 #   2: the transfer goal run: 4 directions x {hlp, finetune} x 5 seeds x 1.04M env steps (the
 #      preset's 1,024,000 rounded up to whole chunks), one command; both methods' programs
 #      compile together before the first runs. Its command wall-clock is the goal's number.
-#   3: the zero-shot evaluation of the same LLP, directions and seeds; Brax's own PPO and SAC
+#   3: the zero-shot evaluation again (ZEROSHOT=0 skips it); Brax's own PPO and SAC
 #      time-to-threshold on the same env and card, next to our pretrain run (PPO_CAP, SAC_CAP s).
 # The run directories come back as tarballs under $OUT (runs/pre also as the LLP for later stages
 # on a fresh machine: unpack it into gpu-carry/ and carry that). TINY=1: the same steps at CPU
@@ -45,12 +46,14 @@ case "$STAGE" in
       --time-limit "$CAP" --ckpt-every 0 2>&1 | tee "$OUT/pre.log"
     echo "pretrain command wall: $(( $(date +%s) - t0 )) s" | tee -a "$OUT/pre.log"
     tar czf "$OUT/pre.tgz" runs/pre/config.json runs/pre/metrics.csv runs/pre/llp
+    # The zero-shot row of the transfer table (evaluation only, about a minute), unless ZEROSHOT=0.
+    [ "${ZEROSHOT:-1}" = 1 ] && transfer zeroshot runs/tr-zeroshot 150
     timeout "${SEEDS_TIMEOUT:-330}" python experiments/bench.py $BENCH --parts seeds \
       --seed-counts "$COUNTS" --out "$OUT/seeds" 2>&1 | tee "$OUT/seeds.log" ;;
   2)   # no compile cache: the goal counts compilation
     transfer hlp,finetune runs/tr-goal "${GOAL_TIMEOUT:-575}" ;;
   3)
-    transfer zeroshot runs/tr-zeroshot 120
+    [ "${ZEROSHOT:-1}" = 1 ] && transfer zeroshot runs/tr-zeroshot 120
     timeout $((${PPO_CAP:-300} + ${SAC_CAP:-150} + 120)) python experiments/bench.py $BENCH --parts brax \
       --brax-caps "ppo:${PPO_CAP:-300},sac:${SAC_CAP:-150}" --ours-run runs/pre --out "$OUT/bench" 2>&1 \
       | tee "$OUT/bench.log" ;;
