@@ -3,7 +3,8 @@
 # machine (each call's limit), run as `bash experiments/gpu_session.sh STAGE`:
 #   1: pretrain the LLPs (PRESET=fast, 2 seeds under vmap, time-limited); the zero-shot evaluation
 #      of that LLP on the four directions (ZEROSHOT=0 skips it); seed scaling (1, 4, 16 seeds under
-#      vmap) with compile time and each program's device memory.
+#      vmap) with compile time and each program's device memory. PRETRAIN=0 skips the pretraining
+#      and uses the LLP already in runs/pre or gpu-carry/pre.tgz.
 #   2: the transfer goal run: 4 directions x {hlp, finetune} x 5 seeds x 1.04M env steps (the
 #      preset's 1,024,000 rounded up to whole chunks), one command; both methods' programs
 #      compile together before the first runs. Its command wall-clock is the goal's number.
@@ -41,11 +42,13 @@ transfer() {   # METHODS OUTDIR TIMEOUT
 
 case "$STAGE" in
   1)
-    t0=$(date +%s)
-    timeout $((CAP + 120)) python -m hyperjax pretrain $PRE --seeds 2 --out runs/pre --force \
-      --time-limit "$CAP" --ckpt-every 0 2>&1 | tee "$OUT/pre.log"
-    echo "pretrain command wall: $(( $(date +%s) - t0 )) s" | tee -a "$OUT/pre.log"
-    tar czf "$OUT/pre.tgz" runs/pre/config.json runs/pre/metrics.csv runs/pre/llp
+    if [ "${PRETRAIN:-1}" = 1 ]; then   # PRETRAIN=0: keep the LLP in runs/pre (or gpu-carry/pre.tgz)
+      t0=$(date +%s)
+      timeout $((CAP + 120)) python -m hyperjax pretrain $PRE --seeds 2 --out runs/pre --force \
+        --time-limit "$CAP" --ckpt-every 0 2>&1 | tee "$OUT/pre.log"
+      echo "pretrain command wall: $(( $(date +%s) - t0 )) s" | tee -a "$OUT/pre.log"
+      tar czf "$OUT/pre.tgz" runs/pre/config.json runs/pre/metrics.csv runs/pre/llp
+    fi
     # The zero-shot row of the transfer table (evaluation only, about a minute), unless ZEROSHOT=0.
     [ "${ZEROSHOT:-1}" = 1 ] && transfer zeroshot runs/tr-zeroshot 150
     timeout "${SEEDS_TIMEOUT:-330}" python experiments/bench.py $BENCH --parts seeds \
