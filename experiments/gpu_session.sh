@@ -4,7 +4,7 @@
 #   1: pretrain the LLPs (PRESET=fast, 2 seeds under vmap, time-limited); the zero-shot evaluation
 #      of that LLP on the four directions (ZEROSHOT=0 skips it); seed scaling (1, 4, 16 seeds under
 #      vmap) with compile time and each program's device memory. PRETRAIN=0 skips the pretraining
-#      and uses the LLP already in runs/pre or gpu-carry/pre.tgz.
+#      and uses the LLP already in runs/pre or in the tarball $LLP_TGZ (default gpu-carry/pre.tgz).
 #   2: the transfer goal run: 4 directions x {hlp, finetune} x 5 seeds x 1.04M env steps (the
 #      preset's 1,024,000 rounded up to whole chunks), one command; both methods' programs
 #      compile together before the first runs. Its command wall-clock is the goal's number.
@@ -27,7 +27,8 @@ fi
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader 2>/dev/null || true
 python -c "import jax; print('jax', jax.__version__, jax.devices()[0].device_kind)"
 date -u +%FT%TZ
-[ -d runs/pre/llp ] || { [ -f gpu-carry/pre.tgz ] && tar xzf gpu-carry/pre.tgz; }
+LLP_TGZ=${LLP_TGZ:-gpu-carry/pre.tgz}   # the fourth session's timed LLP: docs/gpu-2026-12-13-s4/pre.tgz
+[ -d runs/pre/llp ] || { [ -f "$LLP_TGZ" ] && tar xzf "$LLP_TGZ"; }
 
 transfer() {   # METHODS OUTDIR TIMEOUT
   local t0; t0=$(date +%s)
@@ -42,7 +43,7 @@ transfer() {   # METHODS OUTDIR TIMEOUT
 
 case "$STAGE" in
   1)
-    if [ "${PRETRAIN:-1}" = 1 ]; then   # PRETRAIN=0: keep the LLP in runs/pre (or gpu-carry/pre.tgz)
+    if [ "${PRETRAIN:-1}" = 1 ]; then   # PRETRAIN=0: keep the LLP in runs/pre (or $LLP_TGZ)
       t0=$(date +%s)
       timeout $((CAP + 120)) python -m hyperjax pretrain $PRE --seeds 2 --out runs/pre --force \
         --time-limit "$CAP" --ckpt-every 0 2>&1 | tee "$OUT/pre.log"
