@@ -24,8 +24,12 @@ $(STAMP): pyproject.toml
 	$(VENV)/bin/python -m pip install -q -e '.[test]'
 	@touch $(STAMP)
 
+# Test files run in TEST_WORKERS processes (pytest-xdist, a test extra), each file's tests in one
+# process so its module fixtures are built once; the processes share one JAX compilation cache
+# (tests/conftest.py). TEST_WORKERS=0, or a Python without xdist, runs them in one process.
+TEST_WORKERS ?= 2
 test: $(DEPS) osmesa
-	$(PY_RUN) -m pytest -q --durations=15 tests
+	$(PY_RUN) -m pytest -q --durations=15 $(if $(filter-out 0,$(TEST_WORKERS)),$(shell $(PY_RUN) -c 'import xdist' 2>/dev/null && printf -- '-n %s --dist loadfile' $(TEST_WORKERS)),) tests
 
 pretrain: $(DEPS)
 	$(PY_RUN) -m hyperjax pretrain $(COMMON)

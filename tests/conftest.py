@@ -9,9 +9,15 @@ if "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
   os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + _fast_compile).strip()
 
 # One persistent compilation cache for the whole test session, shared with the CLI subprocesses
-# the tests start (they inherit the environment): each program compiles once.
+# the tests start and with pytest-xdist's worker processes (they inherit the environment of the
+# process that loaded this file first): each program compiles once. JAX falls back to compiling
+# if it ever reads an entry another process is still writing. The process that made the folder
+# removes it when it exits.
 if "JAX_COMPILATION_CACHE_DIR" not in os.environ:
+  import atexit
+  import shutil
   import tempfile
   os.environ["JAX_COMPILATION_CACHE_DIR"] = tempfile.mkdtemp(prefix="hyperjax-jax-cache-")
+  atexit.register(shutil.rmtree, os.environ["JAX_COMPILATION_CACHE_DIR"], True)
   os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0"
   os.environ["JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES"] = "0"

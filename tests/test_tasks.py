@@ -51,7 +51,11 @@ BAD = ["+z", "north", "", "  ", "nan", "-inf", float("nan"), float("inf"), -floa
        False, object(), [0.0], {"x": 1}, (1, 0), type(None)]
 
 
-@pytest.mark.parametrize("direction", BAD, ids=repr)
+def _id(value):   # repr, but the same in every process (pytest-xdist collects in each worker)
+  return "object()" if type(value) is object else repr(value)
+
+
+@pytest.mark.parametrize("direction", BAD, ids=_id)
 def test_bad_directions_raise_naming_the_valid_forms(direction):
   with pytest.raises(ValueError) as excinfo:
     parse_direction(direction)
