@@ -3,32 +3,39 @@
 # `hyperjax pretrain --preset fast --seeds 1` with one change, time-limited to CAP s (compile
 # included), one after the other on one card; a table of the final eval return, env steps and
 # throughput comes last. The predictions are written in BENCHMARKS.md before the run.
-#   A base:       PRESET=fast as it is (8 updates at batch 8192 per step of 2048 envs)
+#   A base:       PRESET=fast as it is (8 updates at batch 8192 per step of 4096 envs)
 #   B bf16:       --critic-dtype bfloat16 (critics' matmuls in bf16, f32 accumulation)
-#   C envs4096:   --num-envs 4096: twice the data per iteration, half the replay ratio
+#   C envs8192:   --num-envs 8192: twice the data per iteration, half the replay ratio
 #   D fewer-upd:  --updates-per-step 4 --batch-size 16384: the same samples, half the updates
+#   E big-batch:  --updates-per-step 2 --batch-size 32768: the same samples, a quarter of the updates
+#   F gamma99:    --gamma 0.99 (the paper's discount; the preset's 0.97 with 3-step returns)
+#   G lr1e-3:     --actor-lr 1e-3 --critic-lr 1e-3
+# The sixth GPU session ran the earlier set (base 2048 envs; C was --num-envs 4096, now the base).
 # TINY=1: the same at CPU scale (point env, smoke preset) to check the script.
 set -u
 export PYTHONWARNINGS=ignore PYTHONUNBUFFERED=1
 OUT=${OUT:-runs/gpu-out}; mkdir -p "$OUT"
 if [ "${TINY:-0}" = 1 ]; then
-  BASE="--preset smoke --env point"; CAP=${CAP:-10}; BIG=64; EVERY=6400; BATCH=256
+  BASE="--preset smoke --env point"; CAP=${CAP:-10}; BIG=64; EVERY=6400; BATCH=256; HUGE=512
 else
-  BASE="--preset fast"; CAP=${CAP:-100}; BIG=4096; EVERY=4096000; BATCH=16384
+  BASE="--preset fast"; CAP=${CAP:-100}; BIG=8192; EVERY=8192000; BATCH=16384; HUGE=32768
 fi
 declare -A FLAGS=(
   [A-base]=""
   [B-bf16]="--critic-dtype bfloat16"
-  [C-envs4096]="--num-envs $BIG --eval-every $EVERY"
+  [C-envs8192]="--num-envs $BIG --eval-every $EVERY"
   [D-fewer-upd]="--updates-per-step 4 --batch-size $BATCH"
+  [E-big-batch]="--updates-per-step 2 --batch-size $HUGE"
+  [F-gamma99]="--gamma 0.99"
+  [G-lr1e-3]="--actor-lr 1e-3 --critic-lr 1e-3"
 )
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader 2>/dev/null || true
-for v in ${VARIANTS:-A-base B-bf16 C-envs4096 D-fewer-upd}; do
+for v in ${VARIANTS:-A-base E-big-batch F-gamma99 G-lr1e-3}; do
   [ -n "${FLAGS[$v]+x}" ] || { echo "unknown variant $v" >&2; exit 2; }
   timeout $((CAP + 90)) python -m hyperjax pretrain $BASE ${FLAGS[$v]} --seeds 1 --out "runs/tune-$v" \
     --force --time-limit "$CAP" --ckpt-every 0 2>&1 | grep -v cuda_timer | tee "$OUT/tune-$v.log"
 done
-python - "$OUT" ${VARIANTS:-A-base B-bf16 C-envs4096 D-fewer-upd} <<'PY' | tee "$OUT/tune.md"
+python - "$OUT" ${VARIANTS:-A-base E-big-batch F-gamma99 G-lr1e-3} <<'PY' | tee "$OUT/tune.md"
 import csv, re, sys
 out, variants = sys.argv[1], sys.argv[2:]
 print("| variant | env steps | final eval return | best eval return | train env steps/s | compile s | wall s |")

@@ -233,8 +233,11 @@ PRESETS = {
                   layer_norm=False, actor_hidden=(400, 300), critic_hidden=(400, 300),
                   hyper_hidden=(400, 300), gamma=0.99, tau=0.005, expl_noise=0.1,
                   actor_lr=1e-3, critic_lr=1e-3),
-    "fast": dict(steps=40_960_000, num_envs=2048, num_eval_envs=16, episode_length=1000,
-                 eval_every=2_048_000, warmup_steps=204_800, buffer_size=8_388_608,
+    # 4096 envs (was 2048 until the sixth GPU session): at 100 s on an H100 it trains 1.9x the
+    # env steps per second and ended at 2,332 and 2,312 (f32, bf16 critics) against 1,891 and
+    # 1,888 with 2048 envs, 1 seed each (BENCHMARKS.md, "Sixth GPU session").
+    "fast": dict(steps=40_960_000, num_envs=4096, num_eval_envs=16, episode_length=1000,
+                 eval_every=4_096_000, warmup_steps=204_800, buffer_size=8_388_608,
                  batch_size=8192, updates_per_step=8, policy_delay=2, n_step=3,
                  obs_norm=True, layer_norm=True, actor_hidden=(256, 256),
                  critic_hidden=(512, 512), gamma=0.97, tau=0.05, expl_noise=0.4,
