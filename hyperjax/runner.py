@@ -257,7 +257,8 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
       log(f"[{title}] chunk {k + 1}/{cfg.num_chunks}  env steps {_fmt_steps(done_steps)}"
           f"/{_fmt_steps(total)}  {rate / 1e3:.0f}k steps/s  eval return (at "
           f"{_fmt_steps(steps_at[k])}) {ret.mean():.1f} (min {ret.min():.1f}, max {ret.max():.1f}"
-          f" over {batch})  ETA {eta:.0f}s")
+          f" over {batch}), episode length {_mean_length(metrics)}/{cfg.episode_length}"
+          f"  ETA {eta:.0f}s")
       sys.stdout.flush()
     if ckpt_dir and ckpt_every > 0 and (k + 1) % ckpt_every == 0 and k + 1 < cfg.num_chunks:
       checkpoint.save_state(ckpt_dir, k + 1, state, dict(
@@ -280,8 +281,15 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
   if not quiet:
     ret = np.asarray(final["eval_return"])
     log(f"[{title}] done in {wall:.1f}s: final eval return {ret.mean():.1f} "
-        f"(min {ret.min():.1f}, max {ret.max():.1f} over {batch})")
+        f"(min {ret.min():.1f}, max {ret.max():.1f} over {batch}), episode length "
+        f"{_mean_length(final)}/{cfg.episode_length}")
   return RunResult(state, rows, final, wall, compile_s, programs.memory)
+
+
+def _mean_length(metrics) -> str:
+  """The eval episodes' mean length over the runs, for the progress line: a return that stalls
+  while episodes end early (the Ant leaving its healthy height) shows here."""
+  return f"{float(np.mean(np.asarray(metrics['eval_length']))):.0f}"
 
 
 def _buffers(x):

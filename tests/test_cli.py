@@ -9,6 +9,7 @@ import glob
 import json
 import os
 import random
+import re
 import shutil
 import contextlib
 import io
@@ -99,6 +100,28 @@ def assert_pretrain_run(run_dir, num_seeds, env_name):
     assert any(not np.allclose(x[0], x[1]) for x in leaves)
 
 
+def assert_progress_lines_match_metrics(output, run_dir, episode_length):
+  """Each chunk's progress line and the final line report metrics.csv's mean eval return and
+  mean eval episode length (over seeds) at that eval point."""
+  _, rows = read_rows(run_dir)
+  by_step = {}
+  for r in rows:
+    by_step.setdefault(int(r["env_steps"]), []).append(r)
+  mean = lambda step, col: float(np.mean([float(r[col]) for r in by_step[step]]))
+  chunk = re.findall(r"chunk \d+/\d+ .* eval return \(at ([\d.]+)(k|M)\) (-?[\d.]+) \(min .*\), "
+                     r"episode length (\d+)/(\d+)  ETA", output)
+  steps = sorted(by_step)
+  assert len(chunk) == len(steps) - 1, output
+  for (value, unit, ret, length, cap), step in zip(chunk, steps[:-1]):
+    assert float(value) * (1e3 if unit == "k" else 1e6) == pytest.approx(step, rel=2e-3)
+    assert float(ret) == pytest.approx(mean(step, "eval_return"), abs=0.051)
+    assert int(length) == round(mean(step, "eval_length")) and int(cap) == episode_length
+  done = re.search(r"final eval return (-?[\d.]+) \(min .*\), episode length (\d+)/(\d+)", output)
+  assert done, output
+  assert float(done.group(1)) == pytest.approx(mean(steps[-1], "eval_return"), abs=0.051)
+  assert int(done.group(2)) == round(mean(steps[-1], "eval_length"))
+
+
 # Happy paths (they compile and train) ------------------------------------------------------------
 
 @pytest.fixture(scope="module")
@@ -108,6 +131,7 @@ def workspace(tmp_path_factory):
   proc = run_cli(["pretrain", *POINT, "--seeds", 2, "--out", "runs/p", "--compile-cache",
                   root.parent / f"{root.name}-xla-cache"], cwd=root)
   assert_ok(proc)
+  (root / "pretrain.out").write_text(proc.stdout + proc.stderr)
   return root
 
 
@@ -115,6 +139,8 @@ def test_pretrain_writes_the_run_directory(workspace):
   assert sorted(os.listdir(workspace / "runs")) == ["p"]
   assert {"config.json", "metrics.csv", "tb", "llp"} <= set(os.listdir(workspace / "runs" / "p"))
   assert_pretrain_run(str(workspace / "runs" / "p"), num_seeds=2, env_name="point")
+  assert_progress_lines_match_metrics((workspace / "pretrain.out").read_text(),
+                                      workspace / "runs" / "p", episode_length=100)
 
 
 def test_compile_cache_is_filled_and_a_cached_run_gives_the_same_rows(workspace, tmp_path):
@@ -215,6 +241,7 @@ def test_make_pretrain_on_ant(tmp_path):
   print(f"make pretrain PRESET=smoke (ant): {wall:.1f}s")
   assert_ok(proc)
   assert_pretrain_run(str(out), num_seeds=1, env_name="ant")
+  assert_progress_lines_match_metrics(proc.stdout + proc.stderr, out, episode_length=100)
   # The whole Ant training state (MJX data has zero-size arrays) checkpoints and reads back.
   from hyperjax import checkpoint
   latest = checkpoint.latest_state(str(out / "ckpt"))
