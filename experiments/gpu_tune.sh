@@ -38,18 +38,19 @@ done
 python - "$OUT" ${VARIANTS:-A-base E-big-batch F-gamma99 G-lr1e-3} <<'PY' | tee "$OUT/tune.md"
 import csv, re, sys
 out, variants = sys.argv[1], sys.argv[2:]
-print("| variant | env steps | final eval return | best eval return | train env steps/s | compile s | wall s |")
-print("|---|---:|---:|---:|---:|---:|---:|")
+print("| variant | env steps | final eval return | best eval return | final eval episode length | train env steps/s | compile s | wall s |")
+print("|---|---:|---:|---:|---:|---:|---:|---:|")
 for v in variants:
   try:
     rows = list(csv.DictReader(open(f"runs/tune-{v}/metrics.csv")))
     log = open(f"{out}/tune-{v}.log").read()
   except OSError:
-    print(f"| {v} | not run | | | | | |"); continue
+    print(f"| {v} | not run | | | | | | |"); continue
   rates = re.findall(r"(\d+)k steps/s", log)
   comp = re.search(r"compile ([\d.]+)s\)", log)
   ret = [float(r["eval_return"]) for r in rows]
   print(f"| {v} | {int(rows[-1]['env_steps']):,} | {ret[-1]:.0f} | {max(ret):.0f} | "
+        f"{float(rows[-1]['eval_length']):.0f} | "
         f"{rates[-1] + 'k' if rates else '-'} | {comp.group(1) if comp else '-'} | "
         f"{float(rows[-1]['wall_s']):.1f} |")
 PY
