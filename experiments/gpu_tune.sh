@@ -10,6 +10,7 @@
 #   E big-batch:  --updates-per-step 2 --batch-size 32768: the same samples, a quarter of the updates
 #   F gamma99:    --gamma 0.99 (the paper's discount; the preset's 0.97 with 3-step returns)
 #   G lr1e-3:     --actor-lr 1e-3 --critic-lr 1e-3
+#   H c51:        --critic-atoms 101: distributional critics over [-500, 500] (as in FastTD3)
 # The sixth GPU session ran the earlier set (base 2048 envs; C was --num-envs 4096, now the base).
 # TINY=1: the same at CPU scale (point env, smoke preset) to check the script.
 set -u
@@ -28,14 +29,15 @@ declare -A FLAGS=(
   [E-big-batch]="--updates-per-step 2 --batch-size $HUGE"
   [F-gamma99]="--gamma 0.99"
   [G-lr1e-3]="--actor-lr 1e-3 --critic-lr 1e-3"
+  [H-c51]="--critic-atoms 101"
 )
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader 2>/dev/null || true
-for v in ${VARIANTS:-A-base E-big-batch F-gamma99 G-lr1e-3}; do
+for v in ${VARIANTS:-A-base F-gamma99 G-lr1e-3 H-c51}; do
   [ -n "${FLAGS[$v]+x}" ] || { echo "unknown variant $v" >&2; exit 2; }
   timeout $((CAP + 90)) python -m hyperjax pretrain $BASE ${FLAGS[$v]} --seeds 1 --out "runs/tune-$v" \
     --force --time-limit "$CAP" --ckpt-every 0 2>&1 | grep -v cuda_timer | tee "$OUT/tune-$v.log"
 done
-python - "$OUT" ${VARIANTS:-A-base E-big-batch F-gamma99 G-lr1e-3} <<'PY' | tee "$OUT/tune.md"
+python - "$OUT" ${VARIANTS:-A-base F-gamma99 G-lr1e-3 H-c51} <<'PY' | tee "$OUT/tune.md"
 import csv, re, sys
 out, variants = sys.argv[1], sys.argv[2:]
 print("| variant | env steps | final eval return | best eval return | final eval episode length | train env steps/s | compile s | wall s |")

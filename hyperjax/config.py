@@ -55,6 +55,13 @@ class Config:
   layer_norm: bool = _field(True, "layer norm in every hidden layer of critics, actor and HLP")
   actor_hidden: Tuple[int, ...] = _field((256, 256), "hidden layer widths of the actor (LLP)")
   critic_hidden: Tuple[int, ...] = _field((512, 512), "hidden layer widths of each critic")
+  critic_atoms: int = _field(0, "distributional critics (C51, as in FastTD3): atoms of each "
+                             "critic's return distribution, evenly spaced over [critic_v_min, "
+                             "critic_v_max]; 0: one value per critic (the paper's)")
+  critic_v_min: float = _field(-500.0, "lowest return of the distributional critics' support; "
+                               "returns beyond it are clipped to it, so it must cover the task's "
+                               "(scaled) returns, negative ones included")
+  critic_v_max: float = _field(500.0, "highest return of the distributional critics' support")
   max_grad_norm: float = _field(0.0, "clip gradients to this global norm (0: off)")
   critic_dtype: str = _field("float32", "matmul precision of the critics: float32, or bfloat16 "
                              "(mixed precision: bf16 products, f32 accumulation and params)")
@@ -174,6 +181,12 @@ class Config:
                        f"need more than the warm-up's {self.warmup_iters * self.num_envs}")
     if self.critic_dtype not in ("float32", "bfloat16"):
       raise ValueError(f"unknown critic_dtype {self.critic_dtype!r}: expected float32 or bfloat16")
+    if self.critic_atoms < 0 or self.critic_atoms == 1:
+      raise ValueError(f"critic_atoms must be 0 (off) or >= 2, got {self.critic_atoms}")
+    if not (math.isfinite(self.critic_v_min) and math.isfinite(self.critic_v_max)
+            and self.critic_v_min < self.critic_v_max):
+      raise ValueError(f"critic_v_min must be below critic_v_max (both finite), got "
+                       f"{self.critic_v_min} and {self.critic_v_max}")
     if self.update_unroll <= 0:
       raise ValueError(f"update_unroll must be positive, got {self.update_unroll}")
     if self.method not in METHODS:

@@ -12,6 +12,12 @@ Equations (paper section 3.1; STYLE 9):
 - eq. 2 / eq. 4, actor: ascend ``mean_j mean Q_j(s, pi(s))`` w.r.t. the trained parameters only
   (for the HLP: ``Q(s, pi(s; theta_pi, mu(s; theta_mu)))`` w.r.t. ``theta_mu``).
 - targets: Polyak averaging, ``optax.incremental_update``.
+- ``critic_atoms`` > 0 (off by default): distributional critics (C51, as in FastTD3). Each
+  critic predicts a categorical distribution over ``critic_atoms`` evenly spaced returns in
+  ``[critic_v_min, critic_v_max]`` and Q is its mean. Eq. 1 becomes a cross-entropy. Its target
+  is the distribution of ``r + discount * z`` projected back onto the support (``networks.
+  project_categorical``), taken from the target critic whose mean is lower (the clipped double
+  Q, per sample). The actor ascends the critics' mean Q as before.
 """
 
 from __future__ import annotations
@@ -78,9 +84,18 @@ def make_optimizer(max_grad_norm: float) -> optax.GradientTransformation:
 def make_losses(cfg, policy: Policy):
   """Returns ``(critic_loss_fn, actor_loss_fn)`` for this config and policy."""
   dtype = jnp.dtype(cfg.critic_dtype)
+  support = (jnp.linspace(cfg.critic_v_min, cfg.critic_v_max, cfg.critic_atoms, dtype=jnp.float32)
+             if cfg.critic_atoms else None)
 
   def stats_of(learner):
     return learner.obs_stats if cfg.obs_norm else None
+
+  def q_values(critic_params, obs, action):
+    """Q_j(s, a) of every critic j, shape (num_critics, batch): a distributional critic's mean."""
+    if support is None:
+      return networks.critic_apply(critic_params, obs, action, dtype)
+    logits = networks.critic_outputs(critic_params, obs, action, dtype)
+    return jnp.sum(jax.nn.softmax(logits, axis=-1) * support, axis=-1)
 
   def critic_loss_fn(critic_params, learner: LearnerState, frozen, batch: Batch, hp, key):
     """Eq. 1 summed over the twin critics; returns (loss, metrics)."""
@@ -89,18 +104,31 @@ def make_losses(cfg, policy: Policy):
     noise = jnp.clip(hp.target_noise * jax.random.normal(key, next_action.shape),
                      -hp.target_noise_clip, hp.target_noise_clip)
     next_action = jnp.clip(next_action + noise, -1.0, 1.0)
-    next_q = networks.critic_apply(learner.critic_target, normalize(stats, batch.next_obs),
-                                   next_action, dtype).min(axis=0)
-    target = jax.lax.stop_gradient(hp.reward_scale * batch.reward + batch.discount * next_q)
-    q = networks.critic_apply(critic_params, normalize(stats, batch.obs), batch.action, dtype)
-    loss = jnp.mean(jnp.square(q - target), axis=-1).sum()
-    return loss, {"critic_loss": loss, "q": q.mean(), "target_q": target.mean()}
+    next_obs, obs = normalize(stats, batch.next_obs), normalize(stats, batch.obs)
+    if support is None:
+      next_q = networks.critic_apply(learner.critic_target, next_obs, next_action, dtype).min(axis=0)
+      target = jax.lax.stop_gradient(hp.reward_scale * batch.reward + batch.discount * next_q)
+      q = networks.critic_apply(critic_params, obs, batch.action, dtype)
+      loss = jnp.mean(jnp.square(q - target), axis=-1).sum()
+      return loss, {"critic_loss": loss, "q": q.mean(), "target_q": target.mean()}
+    next_probs = jax.nn.softmax(
+        networks.critic_outputs(learner.critic_target, next_obs, next_action, dtype), axis=-1)
+    lower = jnp.argmin(jnp.sum(next_probs * support, axis=-1), axis=0)       # (batch,)
+    next_probs = jnp.take_along_axis(next_probs, lower[None, :, None], axis=0)[0]
+    values = hp.reward_scale * batch.reward[:, None] + batch.discount[:, None] * support
+    target = jax.lax.stop_gradient(networks.project_categorical(values, next_probs, support))
+    log_probs = jax.nn.log_softmax(networks.critic_outputs(critic_params, obs, batch.action,
+                                                           dtype), axis=-1)
+    loss = -jnp.mean(jnp.sum(target * log_probs, axis=-1), axis=-1).sum()
+    q = jnp.sum(jnp.exp(log_probs) * support, axis=-1)
+    return loss, {"critic_loss": loss, "q": q.mean(),
+                  "target_q": jnp.sum(target * support, axis=-1).mean()}
 
   def actor_loss_fn(policy_params, learner: LearnerState, frozen, batch: Batch):
     """Eq. 2 (LLP) / eq. 4 (HLP): minus the critics' mean value of the policy's env action."""
     stats = stats_of(learner)
     action = policy.apply(policy_params, frozen, batch.obs, stats)
-    q = networks.critic_apply(learner.critic, normalize(stats, batch.obs), action, dtype)
+    q = q_values(learner.critic, normalize(stats, batch.obs), action)
     loss = -q.mean()
     return loss, {"actor_loss": loss}
 

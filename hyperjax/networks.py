@@ -107,16 +107,44 @@ def actor_apply(params: Params, obs: jax.Array, modulations=None) -> jax.Array:
 # Twin critics ------------------------------------------------------------------------------------
 
 def critic_init(key, obs_size: int, action_size: int, hidden: Sequence[int],
-                use_layer_norm: bool, num_critics: int = 2) -> Params:
+                use_layer_norm: bool, num_critics: int = 2, num_atoms: int = 0) -> Params:
+  """``num_atoms`` > 0: each critic outputs the logits of a categorical return distribution
+  (C51) instead of one value."""
   keys = jax.random.split(key, num_critics)
-  return jax.vmap(lambda k: mlp_init(k, obs_size + action_size, hidden, 1, use_layer_norm))(keys)
+  out_size = num_atoms or 1
+  return jax.vmap(lambda k: mlp_init(k, obs_size + action_size, hidden, out_size,
+                                     use_layer_norm))(keys)
 
 
 def critic_apply(params: Params, obs: jax.Array, action: jax.Array,
                  dtype=jnp.float32) -> jax.Array:
   """Q_j(s, a) for every critic j: shape ``(num_critics, ...)``; ``dtype``: see ``dense``."""
+  return critic_outputs(params, obs, action, dtype)[..., 0]
+
+
+def critic_outputs(params: Params, obs: jax.Array, action: jax.Array,
+                   dtype=jnp.float32) -> jax.Array:
+  """Every critic's output layer, shape ``(num_critics, ..., out)``: one value, or the logits
+  over the atoms of a distributional critic."""
   x = jnp.concatenate([obs, action], axis=-1)
-  return jax.vmap(lambda p: mlp_apply(p, x, dtype=dtype)[..., 0])(params)
+  return jax.vmap(lambda p: mlp_apply(p, x, dtype=dtype))(params)
+
+
+def project_categorical(values: jax.Array, probs: jax.Array, support: jax.Array) -> jax.Array:
+  """C51's projection (Bellemare et al., 2017) onto a fixed, evenly spaced ``support`` (K,).
+
+  The distribution with atoms at ``values`` (..., K) and probabilities ``probs`` (..., K) becomes
+  one on ``support``: each atom, clipped to ``[support[0], support[-1]]``, splits its mass between
+  the two nearest support points in proportion to closeness (the "hat" weight
+  ``max(0, 1 - |b_j - i|)``, with ``b_j`` the atom's position in units of the spacing). The
+  (..., K, K) product is one fused multiply-reduce; a scatter-add would be the alternative.
+  """
+  num = support.shape[0]
+  v_min, v_max = support[0], support[-1]
+  position = (jnp.clip(values, v_min, v_max) - v_min) / ((v_max - v_min) / (num - 1))
+  weight = jnp.maximum(0.0, 1.0 - jnp.abs(position[..., None, :]
+                                          - jnp.arange(num, dtype=position.dtype)[:, None]))
+  return jnp.sum(weight * probs[..., None, :], axis=-1)
 
 
 # Hypernetwork HLP --------------------------------------------------------------------------------

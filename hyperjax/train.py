@@ -116,7 +116,7 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True) -> T
     key, key_env, key_policy, key_critic = jax.random.split(key, 4)
     env_state = reset_fn(jax.random.split(key_env, num_envs + num_eval), hp.task)
     critic = networks.critic_init(key_critic, obs_size, action_size, cfg.critic_hidden,
-                                  cfg.layer_norm)
+                                  cfg.layer_norm, num_atoms=cfg.critic_atoms)
     learner = init_learner(key_policy, frozen, critic)
     return TrainState(learner, buffer.init(), env_state, key, jnp.zeros((), jnp.int32))
 

@@ -101,3 +101,65 @@ def test_polyak_targets_and_policy_delay(delay):
                                                        jax.tree.leaves(new.policy)))
   assert moved == (delay == 1)
   assert int(newer.updates) == 2
+
+
+# Distributional critics (critic_atoms > 0, C51): support [-1, 0, 1] -------------------------------
+
+def _dist_critic(probs):
+  # Output kernel 0: the logits are the bias, log(probs), whatever (s, a).
+  return {"hidden": [{"kernel": jnp.ones((2, 1)), "bias": jnp.zeros((1,))}],
+          "out": {"kernel": jnp.zeros((1, 3)), "bias": jnp.log(jnp.array(probs))}}
+
+
+HIGH, LOW = (0.2, 0.3, 0.5), (0.5, 0.25, 0.25)   # means over [-1, 0, 1]: 0.3 and -0.25
+
+
+def _dist_setup(first, second):
+  cfg, policy, learner, hp = _setup(critic_atoms=3, critic_v_min=-1.0, critic_v_max=1.0)
+  twin = jax.tree.map(lambda a, b: jnp.stack([a, b]), _dist_critic(first), _dist_critic(second))
+  return cfg, policy, learner.replace(critic=twin, critic_target=twin), hp
+
+
+def test_categorical_projection_matches_hand_computation():
+  from hyperjax.networks import project_categorical
+  support = jnp.array([0.0, 1.0, 2.0, 3.0])
+  # 0.5 splits evenly between 0 and 1; 1.0 lands on 1; 2.75 gives 1/4 to 2 and 3/4 to 3; 5.0 and
+  # -1.0 are clipped to the ends.
+  probs = jnp.array([0.1, 0.2, 0.3, 0.4])
+  out = project_categorical(jnp.array([0.5, 1.0, 2.75, 5.0]), probs, support)
+  np.testing.assert_allclose(out, [0.05, 0.25, 0.075, 0.625], atol=1e-6)
+  out = project_categorical(jnp.array([-1.0, 1.0, 2.75, 5.0]), probs, support)
+  np.testing.assert_allclose(out, [0.1, 0.2, 0.075, 0.625], atol=1e-6)
+
+
+@pytest.mark.parametrize("order", ["high-first", "low-first"])
+def test_distributional_critic_loss_matches_hand_computation(order):
+  cfg, policy, learner, hp = _dist_setup(*((HIGH, LOW) if order == "high-first" else (LOW, HIGH)))
+  critic_loss, _ = make_losses(cfg, policy)
+  loss, m = critic_loss(learner.critic, learner, {}, _batch(0.5), hp, jax.random.PRNGKey(0))
+  # The lower-mean target critic (LOW) gives atoms 1 + 0.5 * [-1, 0, 1] = [0.5, 1, 1.5 -> 1]:
+  # 0.5 splits its 0.5 between 0 and 1, so the target is [0, 0.25, 0.75] (mean 0.75; HIGH's
+  # would be [0, 0.1, 0.9]).
+  target = np.array([0.0, 0.25, 0.75])
+  np.testing.assert_allclose(m["target_q"], 0.75, rtol=1e-6)
+  expected = -(target * np.log(HIGH)).sum() - (target * np.log(LOW)).sum()
+  np.testing.assert_allclose(loss, expected, rtol=1e-6)
+  np.testing.assert_allclose(m["q"], (0.3 - 0.25) / 2, rtol=1e-5)
+
+
+def test_distributional_terminal_target_is_the_reward():
+  cfg, policy, learner, hp = _dist_setup(HIGH, LOW)
+  critic_loss, _ = make_losses(cfg, policy)
+  loss, m = critic_loss(learner.critic, learner, {}, _batch(0.0), hp.replace(reward_scale=0.5),
+                        jax.random.PRNGKey(0))
+  # discount 0: every atom sits at 0.5 * r = 0.5, half on 0 and half on 1.
+  np.testing.assert_allclose(m["target_q"], 0.5, rtol=1e-6)
+  np.testing.assert_allclose(loss, -0.5 * (np.log(0.3) + np.log(0.5))
+                             - 0.5 * (np.log(0.25) + np.log(0.25)), rtol=1e-6)
+
+
+def test_distributional_actor_loss_is_minus_mean_expected_q():
+  cfg, policy, learner, hp = _dist_setup(HIGH, LOW)
+  _, actor_loss = make_losses(cfg, policy)
+  loss, _ = actor_loss(learner.policy, learner, {}, _batch(0.9))
+  np.testing.assert_allclose(loss, -(0.3 - 0.25) / 2, rtol=1e-5)

@@ -49,6 +49,17 @@ def test_ddpg_learns_point_source_task(learned):
   assert bool(np.all(metrics["chunks"]["finite"]))
 
 
+def test_distributional_critics_learn_point_source_task():
+  """critic_atoms=51 (C51 critics over the default support [-500, 500]): the same threshold."""
+  cfg, env, policy = _setup(steps=44_800, critic_atoms=51)
+  trainer = make_train(cfg, env, policy)
+  state, metrics = jax.jit(trainer.train)(jax.random.PRNGKey(0), cfg.hparams(), {})
+  returns = np.asarray(metrics["chunks"]["eval_return"])
+  final = float(metrics["final"]["eval_return"])
+  assert jax.tree.leaves(state.learner.critic["out"])[0].shape[-1] == 51
+  assert returns[0] < 200 and final > 300, (returns, final)
+
+
 def test_eval_uses_full_episodes(learned):
   cfg, metrics = learned
   np.testing.assert_allclose(metrics["chunks"]["eval_length"], cfg.episode_length)
