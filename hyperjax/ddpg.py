@@ -90,12 +90,16 @@ def make_losses(cfg, policy: Policy):
   def stats_of(learner):
     return learner.obs_stats if cfg.obs_norm else None
 
+  def mean_of(probs):
+    """The mean return of categorical distributions over the support (last axis)."""
+    return jnp.sum(probs * support, axis=-1)
+
   def q_values(critic_params, obs, action):
     """Q_j(s, a) of every critic j, shape (num_critics, batch): a distributional critic's mean."""
     if support is None:
       return networks.critic_apply(critic_params, obs, action, dtype)
     logits = networks.critic_outputs(critic_params, obs, action, dtype)
-    return jnp.sum(jax.nn.softmax(logits, axis=-1) * support, axis=-1)
+    return mean_of(jax.nn.softmax(logits, axis=-1))
 
   def critic_loss_fn(critic_params, learner: LearnerState, frozen, batch: Batch, hp, key):
     """Eq. 1 summed over the twin critics; returns (loss, metrics)."""
@@ -113,16 +117,15 @@ def make_losses(cfg, policy: Policy):
       return loss, {"critic_loss": loss, "q": q.mean(), "target_q": target.mean()}
     next_probs = jax.nn.softmax(
         networks.critic_outputs(learner.critic_target, next_obs, next_action, dtype), axis=-1)
-    lower = jnp.argmin(jnp.sum(next_probs * support, axis=-1), axis=0)       # (batch,)
+    lower = jnp.argmin(mean_of(next_probs), axis=0)   # per sample: the clipped double Q
     next_probs = jnp.take_along_axis(next_probs, lower[None, :, None], axis=0)[0]
     values = hp.reward_scale * batch.reward[:, None] + batch.discount[:, None] * support
     target = jax.lax.stop_gradient(networks.project_categorical(values, next_probs, support))
     log_probs = jax.nn.log_softmax(networks.critic_outputs(critic_params, obs, batch.action,
                                                            dtype), axis=-1)
     loss = -jnp.mean(jnp.sum(target * log_probs, axis=-1), axis=-1).sum()
-    q = jnp.sum(jnp.exp(log_probs) * support, axis=-1)
-    return loss, {"critic_loss": loss, "q": q.mean(),
-                  "target_q": jnp.sum(target * support, axis=-1).mean()}
+    return loss, {"critic_loss": loss, "q": mean_of(jnp.exp(log_probs)).mean(),
+                  "target_q": mean_of(target).mean()}
 
   def actor_loss_fn(policy_params, learner: LearnerState, frozen, batch: Batch):
     """Eq. 2 (LLP) / eq. 4 (HLP): minus the critics' mean value of the policy's env action."""
