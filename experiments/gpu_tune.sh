@@ -11,6 +11,12 @@
 #   F gamma99:    --gamma 0.99 (the paper's discount; the preset's 0.97 with 3-step returns)
 #   G lr1e-3:     --actor-lr 1e-3 --critic-lr 1e-3
 #   H c51:        --critic-atoms 101: distributional critics over [-500, 500] (as in FastTD3)
+#   I b2048x16:   --batch-size 2048 --updates-per-step 16: twice the updates at a quarter the batch
+#   K b1024x32:   --batch-size 1024 --updates-per-step 32: four times the updates at 1/8 the batch
+# COMBINE=1 then runs Z-combo: the flags of the variants that ended above REF (default 2332, the
+# sixth session's 4096-env base at 100 s on an H100), the better of I and K only, (if none, the
+# best variant's), for CAP_COMBO s (default CAP). With F and H together the C51 support widens to
+# [-1000, 1000] (gamma 0.99 returns reach ~600).
 # The sixth GPU session ran the earlier set (base 2048 envs; C was --num-envs 4096, now the base).
 # TINY=1: the same at CPU scale (point env, smoke preset) to check the script.
 set -u
@@ -30,14 +36,53 @@ declare -A FLAGS=(
   [F-gamma99]="--gamma 0.99"
   [G-lr1e-3]="--actor-lr 1e-3 --critic-lr 1e-3"
   [H-c51]="--critic-atoms 101"
+  [I-b2048x16]="--updates-per-step 16 --batch-size $((BATCH / 8))"
+  [K-b1024x32]="--updates-per-step 32 --batch-size $((BATCH / 16))"
 )
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader 2>/dev/null || true
-for v in ${VARIANTS:-A-base F-gamma99 G-lr1e-3 H-c51}; do
+VARIANTS=${VARIANTS:-A-base F-gamma99 G-lr1e-3 H-c51}
+run() {   # NAME CAP FLAGS...
+  local name=$1 cap=$2; shift 2
+  timeout $((cap + 90)) python -m hyperjax pretrain $BASE "$@" --seeds 1 --out "runs/tune-$name" \
+    --force --time-limit "$cap" --ckpt-every 0 2>&1 | grep -v cuda_timer | tee "runs/tune-$name.log"
+}
+for v in $VARIANTS; do
   [ -n "${FLAGS[$v]+x}" ] || { echo "unknown variant $v" >&2; exit 2; }
-  timeout $((CAP + 90)) python -m hyperjax pretrain $BASE ${FLAGS[$v]} --seeds 1 --out "runs/tune-$v" \
-    --force --time-limit "$CAP" --ckpt-every 0 2>&1 | grep -v cuda_timer | tee "$OUT/tune-$v.log"
+  # REUSE=1: keep a variant already run on this machine (a later call on the same warm machine)
+  [ "${REUSE:-0}" = 1 ] && [ -f "runs/tune-$v/metrics.csv" ] && [ -f "runs/tune-$v.log" ] && continue
+  run "$v" "$CAP" ${FLAGS[$v]}
 done
-python - "$OUT" ${VARIANTS:-A-base F-gamma99 G-lr1e-3 H-c51} <<'PY' | tee "$OUT/tune.md"
+if [ "${COMBINE:-0}" = 1 ]; then
+  # PICK="F-gamma99 H-c51": combine these; else the rule above on this machine's runs.
+  [ -n "${PICK:-}" ] || PICK=$(python - "${REF:-2332}" $VARIANTS <<'PY'
+import csv, sys
+ref, variants = float(sys.argv[1]), sys.argv[2:]
+final = {}
+for v in variants:
+  try:
+    final[v] = float(list(csv.DictReader(open(f"runs/tune-{v}/metrics.csv")))[-1]["eval_return"])
+  except (OSError, IndexError):
+    pass
+good = [v for v in final if final[v] > ref and v != "A-base"]
+batch = [v for v in good if v in ("I-b2048x16", "K-b1024x32")]
+if len(batch) == 2:
+  good.remove(min(batch, key=final.get))
+if not good and final:
+  good = [max(final, key=final.get)]
+print(" ".join(good))
+PY
+)
+  [ -n "$PICK" ] || { echo "COMBINE: no variant has run on this machine; set PICK" >&2; exit 2; }
+  echo "COMBINE: $PICK"
+  COMBO=""; for v in $PICK; do COMBO="$COMBO ${FLAGS[$v]}"; done
+  if [[ " $PICK " == *" F-gamma99 "* && " $PICK " == *" H-c51 "* ]]; then
+    COMBO="$COMBO --critic-v-min -1000 --critic-v-max 1000"
+  fi
+  echo "Z-combo flags:$COMBO" | tee "$OUT/tune-combo-flags.txt"
+  run Z-combo "${CAP_COMBO:-$CAP}" $COMBO
+  VARIANTS="$VARIANTS Z-combo"
+fi
+python - "$OUT" $VARIANTS <<'PY' | tee "$OUT/tune.md"
 import csv, re, sys
 out, variants = sys.argv[1], sys.argv[2:]
 print("| variant | env steps | final eval return | best eval return | final eval episode length | train env steps/s | compile s | wall s |")
@@ -45,7 +90,7 @@ print("|---|---:|---:|---:|---:|---:|---:|---:|")
 for v in variants:
   try:
     rows = list(csv.DictReader(open(f"runs/tune-{v}/metrics.csv")))
-    log = open(f"{out}/tune-{v}.log").read()
+    log = open(f"runs/tune-{v}.log").read()
   except OSError:
     print(f"| {v} | not run | | | | | | |"); continue
   rates = re.findall(r"(\d+)k steps/s", log)
@@ -56,3 +101,6 @@ for v in variants:
         f"{rates[-1] + 'k' if rates else '-'} | {comp.group(1) if comp else '-'} | "
         f"{float(rows[-1]['wall_s']):.1f} |")
 PY
+# One tarball of the logs, configs and metrics (few files come back from a device call).
+tar czf "$OUT/tune.tgz" $(for v in $VARIANTS; do ls -d runs/tune-$v.log runs/tune-$v/config.json \
+  runs/tune-$v/metrics.csv 2>/dev/null; done)
