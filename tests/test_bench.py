@@ -165,3 +165,18 @@ def test_bench_bad_brax_caps_is_a_one_line_error(tmp_path):
   assert proc.returncode != 0
   assert proc.stderr.strip().splitlines()[-1].startswith("bench.py: --brax-caps wants")
   assert not (tmp_path / "b" / "bench.json").exists()
+
+
+def test_compile_probe_times_the_cli_programs_and_applies_overrides():
+  proc = _run("compile_probe.py", "--preset", "smoke", "--env", "point", "--chunks", "2",
+              "--set", "batch_size=64", "--set", "critic_hidden=32,32", timeout=180)
+  assert proc.returncode == 0, proc.stderr[-2000:]
+  out = json.loads(proc.stdout.strip().splitlines()[-1])
+  assert out["overrides"] == {"batch_size": "64", "critic_hidden": "(32, 32)", "env": "point"}
+  assert out["compile_s"] > 0 and len(out["chunk_s"]) == 2
+  # smoke: chunks of 3,200 env steps (100 iterations of 32 envs)
+  assert out["env_steps_per_s"] == pytest.approx(3200 / out["chunk_median_s"], rel=0.01)
+  bad = _run("compile_probe.py", "--preset", "smoke", "--set", "batch=1", timeout=120)
+  assert bad.returncode != 0
+  assert bad.stderr.strip().splitlines()[-1] == (
+      "compile_probe.py: --set wants FIELD=VALUE with a config field, got 'batch=1'")

@@ -1,0 +1,83 @@
+"""How long a pretraining run's programs take to compile, and what that costs per chunk.
+
+Builds the programs of `hyperjax pretrain` (init, warm-up, chunk, evaluate) exactly as the CLI
+does, compiles them with ``runner.prepare`` (timed), then runs init, the warm-up and ``--chunks``
+chunks (timed after the first, which still includes its first-call costs). Run it once per
+``XLA_FLAGS`` setting, each in a fresh process (XLA reads the flags at start-up):
+
+  XLA_FLAGS=--xla_gpu_autotune_level=0 python experiments/compile_probe.py --preset fast
+  python experiments/compile_probe.py --preset smoke --env point          # CPU smoke version
+
+Prints one JSON line: compile_s, chunk_s (median of the timed chunks), env_steps_per_s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+import jax
+import numpy as np
+
+
+def main(argv=None):
+  p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+  p.add_argument("--preset", default="fast")
+  p.add_argument("--env", default=None)
+  p.add_argument("--chunks", type=int, default=2, help="chunks to run after compiling (>= 1)")
+  p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                 help="a config override, e.g. --set batch_size=2048 (repeatable)")
+  args = p.parse_args(argv)
+  if args.chunks < 1:
+    raise SystemExit("compile_probe.py: --chunks must be >= 1")
+  from hyperjax.commands import build_env
+  from hyperjax.config import Config, make_config
+  from hyperjax.ddpg import make_actor_policy
+  from hyperjax.runner import prepare, stack_hparams, unalias
+  fields = {f: type(v) for f, v in Config().to_dict().items()}
+  overrides = {}
+  for item in args.set:
+    name, sep, value = item.partition("=")
+    if not sep or name not in fields:
+      raise SystemExit(f"compile_probe.py: --set wants FIELD=VALUE with a config field, got {item!r}")
+    overrides[name] = fields[name](value) if fields[name] is not tuple else tuple(
+        int(w) for w in value.split(","))
+  if args.env:
+    overrides["env"] = args.env
+  t_start = time.perf_counter()
+  cfg = make_config(args.preset, **overrides)
+  env = build_env(cfg)
+  policy = make_actor_policy(env.observation_size, env.action_size, cfg.actor_hidden,
+                             cfg.layer_norm)
+  keys = jax.numpy.stack([jax.random.PRNGKey(0)])
+  hparams = stack_hparams([cfg.hparams()])
+  t0 = time.perf_counter()
+  programs = prepare(cfg, env, policy, keys, hparams, {})
+  compile_s = time.perf_counter() - t0
+  c = programs.compiled
+  state = unalias(c["init"](programs.keys, programs.hparams, {}), (programs.keys, programs.hparams))
+  state = jax.block_until_ready(c["warmup"](state, programs.hparams, {}))
+  times = []
+  for _ in range(args.chunks):
+    t = time.perf_counter()
+    state, metrics = c["chunk"](state, programs.hparams, {})
+    jax.block_until_ready(metrics)
+    times.append(time.perf_counter() - t)
+  timed = times[1:] or times
+  chunk_s = float(np.median(timed))
+  print(json.dumps(dict(
+      xla_flags=os.environ.get("XLA_FLAGS", ""), device=jax.devices()[0].device_kind,
+      preset=args.preset, overrides={k: str(v) for k, v in overrides.items()},
+      setup_s=round(t0 - t_start, 2), compile_s=round(compile_s, 2),
+      chunk_s=[round(t, 3) for t in times], chunk_median_s=round(chunk_s, 3),
+      env_steps_per_s=round(cfg.iters_per_chunk * cfg.num_envs / chunk_s),
+      eval_return=float(np.asarray(metrics["eval_return"]).mean()))))
+
+
+if __name__ == "__main__":
+  main()
