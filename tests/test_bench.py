@@ -180,3 +180,39 @@ def test_compile_probe_times_the_cli_programs_and_applies_overrides():
   assert bad.returncode != 0
   assert bad.stderr.strip().splitlines()[-1] == (
       "compile_probe.py: --set wants FIELD=VALUE with a config field, got 'batch=1'")
+
+
+def _episode_ends_module():
+  spec = importlib.util.spec_from_file_location(
+      "episode_ends", os.path.join(REPO, "experiments", "episode_ends.py"))
+  module = importlib.util.module_from_spec(spec)
+  spec.loader.exec_module(module)
+  return module
+
+
+def test_episode_ends_names_the_side_of_the_healthy_range_and_summarises():
+  ee = _episode_ends_module()
+  assert ee.cause(0.11, True, (0.2, 1.0)) == "below"
+  assert ee.cause(1.02, True, (0.2, 1.0)) == "above"
+  assert ee.cause(0.11, False, (0.2, 1.0)) is None   # ran to its time limit
+  rows = [dict(length=1000, ret=2500.0, ended=False, cause=None),
+          dict(length=20, ret=40.0, ended=True, cause="below"),
+          dict(length=300, ret=900.0, ended=True, cause="above")]
+  assert ee.summary(rows) == dict(episodes=3, mean_return=1146.6666666666667, mean_length=440.0,
+                                  full_length=1, mean_return_full=2500.0, below=1, above=1)
+
+
+def test_episode_ends_on_a_point_run_and_its_errors(tmp_path):
+  from hyperjax.cli import main
+  run = tmp_path / "pre"
+  assert main(["pretrain", "--preset", "smoke", "--env", "point", "--steps", "6400", "--out",
+               str(run), "--quiet"]) == 0
+  ee = _episode_ends_module()
+  rows = ee.episode_ends(str(run), 3)
+  # the point mass never terminates: every episode runs the smoke preset's 100 steps
+  assert [(r["length"], r["ended"]) for r in rows] == [(100, False)] * 3
+  assert "cause" not in rows[0] and len({round(r["ret"], 3) for r in rows}) == 3
+  proc = _run("episode_ends.py", str(run), "--seed-index", "1", timeout=120)
+  assert proc.returncode != 0
+  assert proc.stderr.strip().splitlines()[-1] == (
+      "episode_ends.py: --seed-index 1 is out of range: the run has 1 seed(s), indices 0..0")
