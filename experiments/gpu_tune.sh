@@ -13,9 +13,10 @@
 #   H c51:        --critic-atoms 101: distributional critics over [-500, 500] (as in FastTD3)
 #   I b2048x16:   --batch-size 2048 --updates-per-step 16: twice the updates at a quarter the batch
 #   K b1024x32:   --batch-size 1024 --updates-per-step 32: four times the updates at 1/8 the batch
+#   L b2048x16-g99: I and F together
 # COMBINE=1 then runs Z-combo: the flags of the variants that ended above REF (default 2332, the
 # sixth session's 4096-env base at 100 s on an H100), the better of I and K only, (if none, the
-# best variant's), for CAP_COMBO s (default CAP). With F and H together the C51 support widens to
+# best variant's), for CAP_COMBO s (default CAP). With gamma 0.99 and C51 together the C51 support widens to
 # [-1000, 1000] (gamma 0.99 returns reach ~600).
 # The sixth GPU session ran the earlier set (base 2048 envs; C was --num-envs 4096, now the base).
 # TINY=1: the same at CPU scale (point env, smoke preset) to check the script.
@@ -38,6 +39,7 @@ declare -A FLAGS=(
   [H-c51]="--critic-atoms 101"
   [I-b2048x16]="--updates-per-step 16 --batch-size $((BATCH / 8))"
   [K-b1024x32]="--updates-per-step 32 --batch-size $((BATCH / 16))"
+  [L-b2048x16-g99]="--updates-per-step 16 --batch-size $((BATCH / 8)) --gamma 0.99"
 )
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader 2>/dev/null || true
 VARIANTS=${VARIANTS:-A-base F-gamma99 G-lr1e-3 H-c51}
@@ -64,9 +66,9 @@ for v in variants:
   except (OSError, IndexError):
     pass
 good = [v for v in final if final[v] > ref and v != "A-base"]
-batch = [v for v in good if v in ("I-b2048x16", "K-b1024x32")]
-if len(batch) == 2:
-  good.remove(min(batch, key=final.get))
+batch = [v for v in good if v in ("I-b2048x16", "K-b1024x32", "L-b2048x16-g99")]
+while len(batch) > 1:
+  worst = min(batch, key=final.get); batch.remove(worst); good.remove(worst)
 if not good and final:
   good = [max(final, key=final.get)]
 print(" ".join(good))
@@ -75,7 +77,7 @@ PY
   [ -n "$PICK" ] || { echo "COMBINE: no variant has run on this machine; set PICK" >&2; exit 2; }
   echo "COMBINE: $PICK"
   COMBO=""; for v in $PICK; do COMBO="$COMBO ${FLAGS[$v]}"; done
-  if [[ " $PICK " == *" F-gamma99 "* && " $PICK " == *" H-c51 "* ]]; then
+  if [[ "$COMBO" == *"--gamma 0.99"* && "$COMBO" == *"--critic-atoms"* ]]; then
     COMBO="$COMBO --critic-v-min -1000 --critic-v-max 1000"
   fi
   echo "Z-combo flags:$COMBO" | tee "$OUT/tune-combo-flags.txt"
