@@ -47,6 +47,9 @@ run() {   # NAME CAP FLAGS...
   local name=$1 cap=$2; shift 2
   timeout $((cap + 90)) python -m hyperjax pretrain $BASE "$@" --seeds 1 --out "runs/tune-$name" \
     --force --time-limit "$cap" --ckpt-every 0 2>&1 | grep -v cuda_timer | tee "runs/tune-$name.log"
+  # Each run's log and metrics under $OUT at once: a call cut off later still returns them.
+  cp "runs/tune-$name.log" "$OUT/tune-$name.log"
+  cp "runs/tune-$name/metrics.csv" "$OUT/metrics-$name.csv" 2>/dev/null || true
 }
 for v in $VARIANTS; do
   [ -n "${FLAGS[$v]+x}" ] || { echo "unknown variant $v" >&2; exit 2; }
