@@ -3,7 +3,9 @@
 # `hyperjax pretrain --preset fast --seeds 1` with one change, time-limited to CAP s (compile
 # included), one after the other on one card; a table of the final eval return, env steps and
 # throughput comes last. The predictions are written in BENCHMARKS.md before the run.
-#   A base:       PRESET=fast as it is (8 updates at batch 8192 per step of 4096 envs)
+#   A base:       PRESET=fast as it is (since the seventh session 16 updates at batch 2048 per step
+#                 of 4096 envs, which was I; until then 8 at 8192). D, E, I, K, L set their
+#                 updates and batch outright, so they mean the same against either base.
 #   B bf16:       --critic-dtype bfloat16 (critics' matmuls in bf16, f32 accumulation)
 #   C envs8192:   --num-envs 8192: twice the data per iteration, half the replay ratio
 #   D fewer-upd:  --updates-per-step 4 --batch-size 16384: the same samples, half the updates
@@ -22,7 +24,7 @@
 # TINY=1: the same at CPU scale (point env, smoke preset) to check the script.
 set -u
 export PYTHONWARNINGS=ignore PYTHONUNBUFFERED=1
-OUT=${OUT:-runs/gpu-out}; mkdir -p "$OUT"
+OUT=${OUT:-runs/gpu-out}; mkdir -p "$OUT" runs
 if [ "${TINY:-0}" = 1 ]; then
   BASE="--preset smoke --env point"; CAP=${CAP:-10}; BIG=64; EVERY=6400; BATCH=256; HUGE=512
 else
@@ -42,7 +44,7 @@ declare -A FLAGS=(
   [L-b2048x16-g99]="--updates-per-step 16 --batch-size $((BATCH / 8)) --gamma 0.99"
 )
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader 2>/dev/null || true
-VARIANTS=${VARIANTS:-A-base F-gamma99 G-lr1e-3 H-c51}
+VARIANTS=${VARIANTS:-A-base K-b1024x32 H-c51 F-gamma99}
 run() {   # NAME CAP FLAGS...
   local name=$1 cap=$2; shift 2
   timeout $((cap + 90)) python -m hyperjax pretrain $BASE "$@" --seeds 1 --out "runs/tune-$name" \

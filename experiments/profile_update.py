@@ -36,7 +36,7 @@ VARIANTS = {
     "static, all matmuls tf32": ({}, True, "tensorfloat32"),
     "static, all matmuls full f32": ({}, True, "float32"),
     "static, critics 256x256": (dict(critic_hidden=(256, 256)), True),
-    "static, 4 updates x batch 8192": (dict(updates_per_step=4), True),
+    "static, 4 updates x batch 8192": (dict(updates_per_step=4, batch_size=8192), True),
 }
 
 

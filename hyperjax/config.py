@@ -248,10 +248,12 @@ PRESETS = {
                   actor_lr=1e-3, critic_lr=1e-3),
     # 4096 envs (was 2048 until the sixth GPU session): at 100 s on an H100 it trains 1.9x the
     # env steps per second and ended at 2,332 and 2,312 (f32, bf16 critics) against 1,891 and
-    # 1,888 with 2048 envs, 1 seed each (BENCHMARKS.md, "Sixth GPU session").
+    # 1,888 with 2048 envs, 1 seed each (BENCHMARKS.md, "Sixth GPU session"). 16 updates at
+    # batch 2048 (was 8 at 8192 until the seventh): 1.11x the env steps per second, twice the
+    # gradient steps, and 3,201 against 2,332 at ~100 s on an H100, 1 seed (its "I" variant).
     "fast": dict(steps=40_960_000, num_envs=4096, num_eval_envs=16, episode_length=1000,
                  eval_every=4_096_000, warmup_steps=204_800, buffer_size=8_388_608,
-                 batch_size=8192, updates_per_step=8, policy_delay=2, n_step=3,
+                 batch_size=2048, updates_per_step=16, policy_delay=2, n_step=3,
                  obs_norm=True, layer_norm=True, actor_hidden=(256, 256),
                  critic_hidden=(512, 512), gamma=0.97, tau=0.05, expl_noise=0.4,
                  expl_noise_min=0.05, actor_lr=3e-4, critic_lr=3e-4),
