@@ -1,0 +1,40 @@
+"""The presets: each one, and its transfer variant, is a valid config; `paper` is the paper's
+budget and plain twin-critic DDPG; the traced hyperparameters are what vmap sweeps."""
+
+import pytest
+
+from hyperjax.config import PRESETS, TRACED_FIELDS, TRANSFER_OVERRIDES, make_config
+
+
+@pytest.mark.parametrize("preset", sorted(PRESETS))
+def test_every_preset_and_its_transfer_variant_validates(preset):
+  cfg = make_config(preset)
+  assert cfg.total_steps >= cfg.steps            # steps are rounded up to whole chunks
+  assert cfg.iters_per_chunk >= cfg.episode_length   # a chunk holds one whole episode
+  tr = make_config(preset, method="finetune", direction="+x",
+                   **TRANSFER_OVERRIDES.get(preset, {}))
+  assert tr.total_steps >= tr.steps and tr.direction == "+x"
+
+
+def test_paper_preset_is_the_papers_budget_and_plain_ddpg():
+  cfg = make_config("paper")
+  assert cfg.steps == 3_000_000 and cfg.n_step == 1
+  assert not cfg.obs_norm and not cfg.layer_norm
+  assert cfg.actor_hidden == (400, 300) and cfg.critic_hidden == (400, 300)
+  assert make_config("paper", method="hlp", **TRANSFER_OVERRIDES["paper"]).steps == 1_000_000
+
+
+def test_unknown_preset_and_option_are_one_line_errors():
+  with pytest.raises(ValueError, match=r"^unknown preset 'fastest': expected one of smoke, cpu, paper, fast$"):
+    make_config("fastest")
+  with pytest.raises(ValueError, match=r"^unknown option\(s\): batch$"):
+    make_config("smoke", batch=3)
+
+
+def test_traced_fields_are_the_hparams_vmap_sweeps():
+  assert set(TRACED_FIELDS) == {"actor_lr", "critic_lr", "gamma", "tau", "expl_noise",
+                                "expl_noise_min", "target_noise", "target_noise_clip",
+                                "reward_scale"}
+  hp = make_config("smoke", gamma=0.95).hparams()
+  assert float(hp.gamma) == pytest.approx(0.95)
+  assert float(hp.expl_noise_min) == pytest.approx(float(hp.expl_noise))   # negative: same
