@@ -16,10 +16,11 @@
 #   I b2048x16:   --batch-size 2048 --updates-per-step 16: twice the updates at a quarter the batch
 #   K b1024x32:   --batch-size 1024 --updates-per-step 32: four times the updates at 1/8 the batch
 #   L b2048x16-g99: I and F together
-# COMBINE=1 then runs Z-combo: the flags of the variants that ended above REF (default 2332, the
-# sixth session's 4096-env base at 100 s on an H100), the better of I and K only, (if none, the
-# best variant's), for CAP_COMBO s (default CAP). With gamma 0.99 and C51 together the C51 support widens to
-# [-1000, 1000] (gamma 0.99 returns reach ~600).
+# COMBINE=1 then runs Z-combo: the flags of the variants that ended above REF (default 3201, the
+# base's return at ~100 s on an H100 in the seventh session, when it ran as I), of I, K and L only
+# the best (if none ended above REF, the best variant's flags), for CAP_COMBO s (default CAP).
+# With gamma 0.99 and C51 together the C51 support widens to [-1000, 1000] (gamma 0.99 returns
+# reach ~600).
 # The sixth GPU session ran the earlier set (base 2048 envs; C was --num-envs 4096, now the base).
 # TINY=1: the same at CPU scale (point env, smoke preset) to check the script.
 set -u
@@ -61,7 +62,7 @@ for v in $VARIANTS; do
 done
 if [ "${COMBINE:-0}" = 1 ]; then
   # PICK="F-gamma99 H-c51": combine these; else the rule above on this machine's runs.
-  [ -n "${PICK:-}" ] || PICK=$(python - "${REF:-2332}" $VARIANTS <<'PY'
+  [ -n "${PICK:-}" ] || PICK=$(python - "${REF:-3201}" $VARIANTS <<'PY'
 import csv, sys
 ref, variants = float(sys.argv[1]), sys.argv[2:]
 final = {}
