@@ -216,3 +216,27 @@ def test_episode_ends_on_a_point_run_and_its_errors(tmp_path):
   assert proc.returncode != 0
   assert proc.stderr.strip().splitlines()[-1] == (
       "episode_ends.py: --seed-index 1 is out of range: the run has 1 seed(s), indices 0..0")
+
+
+def test_gpu_tune_tiny_runs_variants_then_combines_the_ones_above_the_reference(tmp_path):
+  """experiments/gpu_tune.sh at CPU scale: a table row per variant, and COMBINE's pick (the base
+  never counts; REF below every run keeps them all) with the flags it ran."""
+  env = dict(os.environ, JAX_PLATFORMS="cpu", PYTHONWARNINGS="ignore", TINY="1", CAP="3",
+             OUT=str(tmp_path / "out"), VARIANTS="A-base F-gamma99", COMBINE="1", REF="-1e9",
+             PATH=os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", ""))
+  work = tmp_path / "work"
+  work.mkdir()
+  os.symlink(os.path.join(REPO, "hyperjax"), work / "hyperjax")
+  script = os.path.join(REPO, "experiments", "gpu_tune.sh")
+  proc = subprocess.run(["bash", script], cwd=work, env=env, capture_output=True, text=True,
+                        timeout=300)
+  assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+  assert "COMBINE: F-gamma99" in proc.stdout
+  assert (tmp_path / "out" / "tune-combo-flags.txt").read_text().split() == [
+      "Z-combo", "flags:", "--gamma", "0.99"]
+  table = (tmp_path / "out" / "tune.md").read_text().splitlines()
+  assert [row.split("|")[1].strip() for row in table[2:]] == ["A-base", "F-gamma99", "Z-combo"]
+  assert all("not run" not in row for row in table)
+  bad = subprocess.run(["bash", script], cwd=work, env=dict(env, VARIANTS="Q-nope"),
+                       capture_output=True, text=True, timeout=60)
+  assert bad.returncode == 2 and bad.stderr.strip() == "unknown variant Q-nope"
