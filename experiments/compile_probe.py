@@ -8,6 +8,8 @@ chunks (timed after the first, which still includes its first-call costs). Run i
   XLA_FLAGS=--xla_gpu_autotune_level=0 python experiments/compile_probe.py --preset fast
   python experiments/compile_probe.py --preset smoke --env point          # CPU smoke version
 
+Config fields are set with the flags of `hyperjax pretrain` (``--batch-size 2048`` ...).
+
 Prints one JSON line: compile_s, chunk_s (median of the timed chunks), env_steps_per_s.
 """
 
@@ -26,31 +28,24 @@ import numpy as np
 
 
 def main(argv=None):
-  p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+  from hyperjax import cli
+  p = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
   p.add_argument("--preset", default="fast")
-  p.add_argument("--env", default=None)
   p.add_argument("--chunks", type=int, default=2, help="chunks to run after compiling (>= 1)")
-  p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
-                 help="a config override, e.g. --set batch_size=2048 (repeatable)")
+  cli._add_config_options(p)   # every config field as `hyperjax pretrain` takes it
   args = p.parse_args(argv)
   if args.chunks < 1:
     raise SystemExit("compile_probe.py: --chunks must be >= 1")
   from hyperjax.commands import build_env
-  from hyperjax.config import Config, make_config
+  from hyperjax.config import make_config
   from hyperjax.ddpg import make_actor_policy
   from hyperjax.runner import prepare, stack_hparams, unalias
-  fields = {f: type(v) for f, v in Config().to_dict().items()}
-  overrides = {}
-  for item in args.set:
-    name, sep, value = item.partition("=")
-    if not sep or name not in fields:
-      raise SystemExit(f"compile_probe.py: --set wants FIELD=VALUE with a config field, got {item!r}")
-    overrides[name] = fields[name](value) if fields[name] is not tuple else tuple(
-        int(w) for w in value.split(","))
-  if args.env:
-    overrides["env"] = args.env
+  overrides = cli._config_overrides(args)
   t_start = time.perf_counter()
-  cfg = make_config(args.preset, **overrides)
+  try:
+    cfg = make_config(args.preset, **overrides)
+  except ValueError as e:
+    raise SystemExit(f"compile_probe.py: {e}") from None
   env = build_env(cfg)
   policy = make_actor_policy(env.observation_size, env.action_size, cfg.actor_hidden,
                              cfg.layer_norm)

@@ -32,34 +32,30 @@ def cause(z_end: float, ended: bool, z_range) -> str | None:
   return "below" if z_end < low else "above" if z_end > high else None
 
 
-def episode_ends(run_dir: str, episodes: int, seed_index: int = 0, key: int = 7,
-                 direction=None) -> list[dict]:
+def episode_ends(run_dir: str, episodes: int, seed_index: int = 0, key: int = 7) -> list[dict]:
   """One dict per episode: length, return, ended (terminated before the time limit), and on the
   Ant the torso height at the end and the cause ('below', 'above' the healthy range, or None)."""
   from hyperjax import render
   from hyperjax.envs import task_vector
   if episodes <= 0:
     raise ValueError(f"--episodes must be positive, got {episodes}")
-  rp = render.load_run_policy(run_dir, direction=direction, seed_index=seed_index)
+  rp = render.load_run_policy(run_dir, seed_index=seed_index)
   steps = rp.cfg.episode_length
   rollout_fn = jax.vmap(render.make_rollout(rp.env, rp.policy, steps),
                         in_axes=(None, None, None, None, 0))
   stats = rp.obs_stats if rp.cfg.obs_norm else None
-  task = rp.direction if direction is None else direction
-  task = jnp.asarray(task_vector(None if task == "any" else task))
+  task = jnp.asarray(task_vector(None if rp.direction == "any" else rp.direction))
   qpos, rewards, done = jax.device_get(jax.jit(rollout_fn)(
       rp.params, rp.frozen, stats, task, jax.random.split(jax.random.PRNGKey(key), episodes)))
   z_range = getattr(getattr(rp.env, "unwrapped", rp.env), "_healthy_z_range", None)
   rows = []
   for i in range(episodes):
-    ends = np.flatnonzero(np.asarray(done[i]) > 0)
-    length = int(ends[0]) + 1 if ends.size else steps
-    row = dict(episode=i, length=length, ret=float(np.sum(rewards[i, :length])),
-               ended=bool(ends.size))
+    length, ended = render.episode_length(done[i], steps)
+    row = dict(episode=i, length=length, ret=float(np.sum(rewards[i, :length])), ended=ended)
     if z_range is not None:   # MJX Ant: qpos[2] is the torso height
       z = float(qpos[i, length, 2])
       row["z_end"] = z
-      row["cause"] = cause(z, bool(ends.size), z_range)
+      row["cause"] = cause(z, ended, z_range)
     rows.append(row)
   return rows
 

@@ -135,10 +135,16 @@ def rollout(cfg, env, policy, params, frozen, obs_stats, steps: int, direction, 
   stats = obs_stats if cfg.obs_norm else None
   qpos, rewards, done = jax.device_get(
       rollout_fn(params, frozen, stats, jnp.asarray(task_vector(direction)), key))
-  ends = np.flatnonzero(np.asarray(done) > 0)
-  length = int(ends[0]) + 1 if ends.size else int(steps)
-  return Episode(np.asarray(qpos[:length + 1]), np.asarray(rewards[:length]), bool(ends.size),
+  length, terminated = episode_length(done, steps)
+  return Episode(np.asarray(qpos[:length + 1]), np.asarray(rewards[:length]), terminated,
                  float(env.dt))
+
+
+def episode_length(done, steps: int) -> tuple[int, bool]:
+  """``(length, terminated)`` of a rollout's ``done`` flags (``make_rollout``): the steps up to
+  and including the first terminal one, else all ``steps``."""
+  ends = np.flatnonzero(np.asarray(done) > 0)
+  return (int(ends[0]) + 1, True) if ends.size else (int(steps), False)
 
 
 # Loading a run -----------------------------------------------------------------------------------

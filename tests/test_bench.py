@@ -20,6 +20,15 @@ def _run(script, *args, timeout=600):
                         env=env, capture_output=True, text=True, timeout=timeout)
 
 
+def _experiment_module(name):
+  """experiments/<name>.py imported as a module (the folder is not a package)."""
+  spec = importlib.util.spec_from_file_location(
+      name, os.path.join(REPO, "experiments", f"{name}.py"))
+  module = importlib.util.module_from_spec(spec)
+  spec.loader.exec_module(module)
+  return module
+
+
 @pytest.fixture(scope="module")
 def bench(tmp_path_factory):
   """One tiny bench of every part but `env` (Brax's MJX Ant; not a CPU test): its JSON and table."""
@@ -73,10 +82,7 @@ def test_bench_seed_scaling_is_relative_to_one_seed(bench):
 
 def test_seed_scaling_hands_over_its_rows_after_every_seed_count():
   """bench.py saves after each seed count (so that a call cut off by its timeout keeps them)."""
-  spec = importlib.util.spec_from_file_location("bench", os.path.join(REPO, "experiments",
-                                                                      "bench.py"))
-  bench = importlib.util.module_from_spec(spec)
-  spec.loader.exec_module(bench)
+  bench = _experiment_module("bench")
   seen = []
   rows = bench.bench_seed_scaling("smoke", [1, 2], lambda s: None, "point", chunks=2,
                                   on_rows=lambda rows: seen.append([r["seeds"] for r in rows]))
@@ -113,16 +119,8 @@ def test_profile_update_tiny_and_pick(tmp_path):
   assert "no flags" in missing.stderr and "Traceback" not in missing.stderr
 
 
-def _profile_module():
-  spec = importlib.util.spec_from_file_location(
-      "profile_update", os.path.join(REPO, "experiments", "profile_update.py"))
-  module = importlib.util.module_from_spec(spec)
-  spec.loader.exec_module(module)
-  return module
-
-
 def test_pick_flags_takes_the_fastest_same_learning_variant_only_past_the_margin(tmp_path):
-  profile = _profile_module()
+  profile = _experiment_module("profile_update")
   base, unroll, bf16_unroll = profile.SAME_LEARNING[0], "static, unroll 4", "static, bf16, unroll 4"
   other = "static, 2 updates x batch 32768"   # learns differently: never picked
 
@@ -141,16 +139,8 @@ def test_pick_flags_takes_the_fastest_same_learning_variant_only_past_the_margin
   assert pick({unroll: 1.0}) == ""                       # no baseline to compare with
 
 
-def _bench_module():
-  spec = importlib.util.spec_from_file_location("bench", os.path.join(REPO, "experiments",
-                                                                      "bench.py"))
-  module = importlib.util.module_from_spec(spec)
-  spec.loader.exec_module(module)
-  return module
-
-
 def test_brax_caps_per_agent_and_their_errors():
-  bench = _bench_module()
+  bench = _experiment_module("bench")
   assert bench.parse_caps("", 600) == {"ppo": 600.0, "sac": 600.0}
   assert bench.parse_caps("ppo:300, sac:150", 600) == {"ppo": 300.0, "sac": 150.0}
   assert bench.parse_caps("sac:90", 600) == {"ppo": 600.0, "sac": 90.0}
@@ -169,29 +159,27 @@ def test_bench_bad_brax_caps_is_a_one_line_error(tmp_path):
 
 def test_compile_probe_times_the_cli_programs_and_applies_overrides():
   proc = _run("compile_probe.py", "--preset", "smoke", "--env", "point", "--chunks", "2",
-              "--set", "batch_size=64", "--set", "critic_hidden=32,32", timeout=180)
+              "--batch-size", "64", "--critic-hidden", "32,32", "--obs-norm", "false",
+              timeout=180)
   assert proc.returncode == 0, proc.stderr[-2000:]
   out = json.loads(proc.stdout.strip().splitlines()[-1])
-  assert out["overrides"] == {"batch_size": "64", "critic_hidden": "(32, 32)", "env": "point"}
+  assert out["overrides"] == {"env": "point", "batch_size": "64", "critic_hidden": "(32, 32)",
+                              "obs_norm": "False"}
   assert out["compile_s"] > 0 and len(out["chunk_s"]) == 2
   # smoke: chunks of 3,200 env steps (100 iterations of 32 envs)
   assert out["env_steps_per_s"] == pytest.approx(3200 / out["chunk_median_s"], rel=0.01)
-  bad = _run("compile_probe.py", "--preset", "smoke", "--set", "batch=1", timeout=120)
-  assert bad.returncode != 0
+  bad = _run("compile_probe.py", "--preset", "smoke", "--batch", "1", timeout=120)
+  assert bad.returncode != 0   # no abbreviations: --batch is not --batch-size
   assert bad.stderr.strip().splitlines()[-1] == (
-      "compile_probe.py: --set wants FIELD=VALUE with a config field, got 'batch=1'")
-
-
-def _episode_ends_module():
-  spec = importlib.util.spec_from_file_location(
-      "episode_ends", os.path.join(REPO, "experiments", "episode_ends.py"))
-  module = importlib.util.module_from_spec(spec)
-  spec.loader.exec_module(module)
-  return module
+      "compile_probe.py: error: unrecognized arguments: --batch 1")
+  invalid = _run("compile_probe.py", "--preset", "smoke", "--batch-size", "0", timeout=120)
+  assert invalid.returncode != 0
+  assert invalid.stderr.strip().splitlines()[-1] == (
+      "compile_probe.py: batch_size must be positive, got 0")
 
 
 def test_episode_ends_names_the_side_of_the_healthy_range_and_summarises():
-  ee = _episode_ends_module()
+  ee = _experiment_module("episode_ends")
   assert ee.cause(0.11, True, (0.2, 1.0)) == "below"
   assert ee.cause(1.02, True, (0.2, 1.0)) == "above"
   assert ee.cause(0.11, False, (0.2, 1.0)) is None   # ran to its time limit
@@ -207,7 +195,7 @@ def test_episode_ends_on_a_point_run_and_its_errors(tmp_path):
   run = tmp_path / "pre"
   assert main(["pretrain", "--preset", "smoke", "--env", "point", "--steps", "6400", "--out",
                str(run), "--quiet"]) == 0
-  ee = _episode_ends_module()
+  ee = _experiment_module("episode_ends")
   rows = ee.episode_ends(str(run), 3)
   # the point mass never terminates: every episode runs the smoke preset's 100 steps
   assert [(r["length"], r["ended"]) for r in rows] == [(100, False)] * 3
