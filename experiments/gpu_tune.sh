@@ -22,6 +22,8 @@
 # With gamma 0.99 and C51 together the C51 support widens to [-1000, 1000] (gamma 0.99 returns
 # reach ~600).
 # The sixth GPU session ran the earlier set (base 2048 envs; C was --num-envs 4096, now the base).
+# EXTRA="--steps 120000000": flags added to every variant's command (the preset's 40.96M env
+# steps end a run at ~135 s on an H100, so a longer CAP needs more steps).
 # TINY=1: the same at CPU scale (point env, smoke preset) to check the script.
 set -u
 export PYTHONWARNINGS=ignore PYTHONUNBUFFERED=1
@@ -48,7 +50,7 @@ nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader 2>
 VARIANTS=${VARIANTS:-A-base K-b1024x32 H-c51 F-gamma99}
 run() {   # NAME CAP FLAGS...
   local name=$1 cap=$2; shift 2
-  timeout $((cap + 90)) python -m hyperjax pretrain $BASE "$@" --seeds 1 --out "runs/tune-$name" \
+  timeout $((cap + 90)) python -m hyperjax pretrain $BASE "$@" ${EXTRA:-} --seeds 1 --out "runs/tune-$name" \
     --force --time-limit "$cap" --ckpt-every 0 2>&1 | grep -v cuda_timer | tee "runs/tune-$name.log"
   # Each run's log and metrics under $OUT at once: a call cut off later still returns them.
   cp "runs/tune-$name.log" "$OUT/tune-$name.log"
