@@ -363,6 +363,23 @@ def write_markdown(results, path):
   return "\n".join(lines)
 
 
+PARTS = ("env", "train", "brax", "ppo", "sac", "seeds", "det")
+
+
+def parse_parts(text: str) -> list:
+  """``"train,brax"`` -> the parts to run, in order; ``brax`` is ``ppo`` and ``sac``."""
+  parts = [t.strip() for t in text.split(",") if t.strip()]
+  bad = [t for t in parts if t not in PARTS]
+  if bad or not parts:
+    raise SystemExit(f"bench.py: --parts wants a comma list of {', '.join(PARTS)}, got {text!r}")
+  out = []
+  for t in parts:
+    for part in (("ppo", "sac") if t == "brax" else (t,)):
+      if part not in out:
+        out.append(part)
+  return out
+
+
 def parse_caps(text: str, default: float) -> dict:
   """``"ppo:300,sac:150"`` -> {"ppo": 300.0, "sac": 150.0}; agents not named get ``default``."""
   caps = {"ppo": float(default), "sac": float(default)}
@@ -384,7 +401,8 @@ def main(argv=None):
   p.add_argument("--out", default=os.path.join("runs", "bench"))
   p.add_argument("--tiny", action="store_true", help="CPU smoke version (tests)")
   p.add_argument("--parts", default="env,train,brax,seeds,det",
-                 help="comma list of: env,train,brax,seeds,det (determinism)")
+                 help="comma list of: env,train,brax (ppo and sac),ppo,sac,seeds,det "
+                      "(determinism)")
   p.add_argument("--threshold", type=float, default=6000.0)
   p.add_argument("--time-cap", type=float, default=600.0, help="seconds per time-to-threshold run")
   p.add_argument("--brax-caps", default="", metavar="AGENT:S,...",
@@ -399,14 +417,16 @@ def main(argv=None):
   p.add_argument("--seed-counts", default="1,4,8,16", help="seed counts of the seed-scaling part")
   args = p.parse_args(argv)
   caps = parse_caps(args.brax_caps, args.time_cap)   # a bad cap fails before anything runs
+  parts = parse_parts(args.parts)
+  from hyperjax.cli import use_default_xla_flags
+  use_default_xla_flags()   # the CLI's compiler flags, for every trainer here (before JAX starts)
   os.makedirs(args.out, exist_ok=True)
   log = lambda s: (print(s), sys.stdout.flush())
   info = dict(date=datetime.date.today().isoformat(), jax=jax.__version__,
               device=jax.devices()[0].device_kind, backend=jax.default_backend(),
-              command=" ".join(sys.argv))
+              command=" ".join(sys.argv), xla_flags=os.environ.get("XLA_FLAGS", ""))
   log(f"bench on {info['device']} (jax {info['jax']}, {info['date']})")
   results = dict(info=info)
-  parts = args.parts.split(",")
 
   def save():   # after every part, so that a run cut short keeps what it measured
     results["peak_memory_gb"] = peak_memory_gb()
@@ -429,8 +449,8 @@ def main(argv=None):
   elif "train" in parts:
     results["ours"] = bench_ours(preset, threshold, args.time_cap, 1, log, env_name)
     save()
-  if "brax" in parts:
-    for agent in ("ppo", "sac"):
+  for agent in ("ppo", "sac"):
+    if agent in parts:
       results[f"brax_{agent}"] = bench_brax(agent, threshold, caps[agent], log, tiny=args.tiny)
       save()
   if "seeds" in parts:

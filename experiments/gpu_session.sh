@@ -9,7 +9,9 @@
 #      preset's 1,024,000 rounded up to whole chunks), one command; both methods' programs
 #      compile together before the first runs. Its command wall-clock is the goal's number.
 #   3: the zero-shot evaluation again (ZEROSHOT=0 skips it); Brax's own PPO and SAC
-#      time-to-threshold on the same env and card, next to our pretrain run (PPO_CAP, SAC_CAP s).
+#      time-to-threshold on the same env and card, next to our pretrain run (PPO_CAP, SAC_CAP s;
+#      BRAX=ppo or BRAX=sac runs one of them; OURS_RUN=runs/tune-A-base takes ours from another
+#      run directory than runs/pre).
 # The run directories come back as tarballs under $OUT (runs/pre also as the LLP for later stages
 # on a fresh machine: unpack it into gpu-carry/ and carry that). TINY=1: the same steps at CPU
 # scale (point env, smoke preset) to check the script.
@@ -58,8 +60,8 @@ case "$STAGE" in
     transfer hlp,finetune runs/tr-goal "${GOAL_TIMEOUT:-575}" ;;
   3)
     [ "${ZEROSHOT:-1}" = 1 ] && transfer zeroshot runs/tr-zeroshot 120
-    timeout $((${PPO_CAP:-300} + ${SAC_CAP:-150} + 120)) python experiments/bench.py $BENCH --parts brax \
-      --brax-caps "ppo:${PPO_CAP:-300},sac:${SAC_CAP:-150}" --ours-run runs/pre --out "$OUT/bench" 2>&1 \
+    timeout $((${PPO_CAP:-300} + ${SAC_CAP:-150} + 120)) python experiments/bench.py $BENCH --parts "${BRAX:-brax}" \
+      --brax-caps "ppo:${PPO_CAP:-300},sac:${SAC_CAP:-150}" --ours-run "${OURS_RUN:-runs/pre}" --out "$OUT/bench" 2>&1 \
       | tee "$OUT/bench.log" ;;
   *) echo "unknown stage $STAGE (expected 1, 2 or 3)" >&2; exit 2 ;;
 esac

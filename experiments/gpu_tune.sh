@@ -3,27 +3,28 @@
 # `hyperjax pretrain --preset fast --seeds 1` with one change, time-limited to CAP s (compile
 # included), one after the other on one card; a table of the final eval return, env steps and
 # throughput comes last. The predictions are written in BENCHMARKS.md before the run.
-#   A base:       PRESET=fast as it is (since the seventh session 16 updates at batch 2048 per step
-#                 of 4096 envs, which was I; until then 8 at 8192). D, E, I, K, L set their
-#                 updates and batch outright, so they mean the same against either base.
+#   A base:       PRESET=fast as it is: since the eighth session C51 critics (101 atoms over
+#                 [-1000, 1000]) and gamma 0.99, 16 updates at batch 2048 per step of 4096 envs.
 #   B bf16:       --critic-dtype bfloat16 (critics' matmuls in bf16, f32 accumulation)
 #   C envs8192:   --num-envs 8192: twice the data per iteration, half the replay ratio
-#   D fewer-upd:  --updates-per-step 4 --batch-size 16384: the same samples, half the updates
-#   E big-batch:  --updates-per-step 2 --batch-size 32768: the same samples, a quarter of the updates
-#   F gamma99:    --gamma 0.99 (the paper's discount; the preset's 0.97 with 3-step returns)
+#   D fewer-upd:  --updates-per-step 4 --batch-size 16384: twice the samples, a quarter the updates
+#   E big-batch:  --updates-per-step 2 --batch-size 32768: twice the samples, 1/8 the updates
+#   F gamma97:    --gamma 0.97 over [-500, 500]: C51 with the earlier discount (the eighth
+#                 session's H-c51; until then F was gamma 0.99 on scalar critics)
 #   G lr1e-3:     --actor-lr 1e-3 --critic-lr 1e-3
-#   H c51:        --critic-atoms 101: distributional critics over [-500, 500] (as in FastTD3)
-#   I b2048x16:   --batch-size 2048 --updates-per-step 16: twice the updates at a quarter the batch
-#   K b1024x32:   --batch-size 1024 --updates-per-step 32: four times the updates at 1/8 the batch
-#   L b2048x16-g99: I and F together
-# COMBINE=1 then runs Z-combo: the flags of the variants that ended above REF (default 3201, the
-# base's return at ~100 s on an H100 in the seventh session, when it ran as I), of I, K and L only
-# the best (if none ended above REF, the best variant's flags), for CAP_COMBO s (default CAP).
-# With gamma 0.99 and C51 together the C51 support widens to [-1000, 1000] (gamma 0.99 returns
-# reach ~600).
-# The sixth GPU session ran the earlier set (base 2048 envs; C was --num-envs 4096, now the base).
-# EXTRA="--steps 120000000": flags added to every variant's command (the preset's 40.96M env
-# steps end a run at ~135 s on an H100, so a longer CAP needs more steps).
+#   H scalar:     --critic-atoms 0: one value per critic, gamma 0.99 (the eighth session's F;
+#                 until then H was C51 on the scalar base)
+#   K b1024x32:   --batch-size 1024 --updates-per-step 32: twice the updates at half the batch
+#   M atoms51:    --critic-atoms 51: half the atoms over the same support
+#   N envs8192-b4096: --num-envs 8192 --batch-size 4096: twice the data per iteration and the
+#                 same replay ratio, at twice the batch
+# The seventh session's I (16 x 2048) is the base now, and its L (I with gamma 0.99) is H.
+# COMBINE=1 then runs Z-combo: the flags of the variants that ended above REF (default: A-base's
+# final return on this machine if it ran here, else 6353, the base's at 240 s on an H200 in the
+# eighth session), of each group of exclusive variants (D E K; C N; H M) only the best (if none
+# ended above REF, the best variant's flags), for CAP_COMBO s (default CAP).
+# EXTRA="--steps 200000000": flags added to every variant's command (the preset's 123M env
+# steps end a run at ~290 s on an H200, so a longer CAP needs more steps).
 # TINY=1: the same at CPU scale (point env, smoke preset) to check the script.
 set -u
 export PYTHONWARNINGS=ignore PYTHONUNBUFFERED=1
@@ -31,7 +32,7 @@ OUT=${OUT:-runs/gpu-out}; mkdir -p "$OUT" runs
 if [ "${TINY:-0}" = 1 ]; then
   BASE="--preset smoke --env point"; CAP=${CAP:-10}; BIG=64; EVERY=6400; BATCH=256; HUGE=512
 else
-  BASE="--preset fast"; CAP=${CAP:-100}; BIG=8192; EVERY=8192000; BATCH=16384; HUGE=32768
+  BASE="--preset fast"; CAP=${CAP:-240}; BIG=8192; EVERY=8192000; BATCH=16384; HUGE=32768
 fi
 declare -A FLAGS=(
   [A-base]=""
@@ -39,15 +40,15 @@ declare -A FLAGS=(
   [C-envs8192]="--num-envs $BIG --eval-every $EVERY"
   [D-fewer-upd]="--updates-per-step 4 --batch-size $BATCH"
   [E-big-batch]="--updates-per-step 2 --batch-size $HUGE"
-  [F-gamma99]="--gamma 0.99"
+  [F-gamma97]="--gamma 0.97 --critic-v-min -500 --critic-v-max 500"
   [G-lr1e-3]="--actor-lr 1e-3 --critic-lr 1e-3"
-  [H-c51]="--critic-atoms 101"
-  [I-b2048x16]="--updates-per-step 16 --batch-size $((BATCH / 8))"
+  [H-scalar]="--critic-atoms 0"
   [K-b1024x32]="--updates-per-step 32 --batch-size $((BATCH / 16))"
-  [L-b2048x16-g99]="--updates-per-step 16 --batch-size $((BATCH / 8)) --gamma 0.99"
+  [M-atoms51]="--critic-atoms 51"
+  [N-envs8192-b4096]="--num-envs $BIG --eval-every $EVERY --batch-size $((BATCH / 4))"
 )
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader 2>/dev/null || true
-VARIANTS=${VARIANTS:-A-base K-b1024x32 H-c51 F-gamma99}
+VARIANTS=${VARIANTS:-A-base C-envs8192}
 run() {   # NAME CAP FLAGS...
   local name=$1 cap=$2; shift 2
   timeout $((cap + 90)) python -m hyperjax pretrain $BASE "$@" ${EXTRA:-} --seeds 1 --out "runs/tune-$name" \
@@ -63,20 +64,23 @@ for v in $VARIANTS; do
   run "$v" "$CAP" ${FLAGS[$v]}
 done
 if [ "${COMBINE:-0}" = 1 ]; then
-  # PICK="F-gamma99 H-c51": combine these; else the rule above on this machine's runs.
-  [ -n "${PICK:-}" ] || PICK=$(python - "${REF:-3201}" $VARIANTS <<'PY'
+  # PICK="B-bf16 C-envs8192": combine these; else the rule above on this machine's runs.
+  [ -n "${PICK:-}" ] || PICK=$(python - "${REF:-}" $VARIANTS <<'PY'
 import csv, sys
-ref, variants = float(sys.argv[1]), sys.argv[2:]
+ref, variants = sys.argv[1], sys.argv[2:]
 final = {}
 for v in variants:
   try:
     final[v] = float(list(csv.DictReader(open(f"runs/tune-{v}/metrics.csv")))[-1]["eval_return"])
   except (OSError, IndexError):
     pass
+ref = float(ref) if ref else final.get("A-base", 6353.0)
 good = [v for v in final if final[v] > ref and v != "A-base"]
-batch = [v for v in good if v in ("I-b2048x16", "K-b1024x32", "L-b2048x16-g99")]
-while len(batch) > 1:
-  worst = min(batch, key=final.get); batch.remove(worst); good.remove(worst)
+for group in (("D-fewer-upd", "E-big-batch", "K-b1024x32"), ("C-envs8192", "N-envs8192-b4096"),
+              ("H-scalar", "M-atoms51")):
+  members = [v for v in good if v in group]
+  while len(members) > 1:
+    worst = min(members, key=final.get); members.remove(worst); good.remove(worst)
 if not good and final:
   good = [max(final, key=final.get)]
 print(" ".join(good))
@@ -85,9 +89,6 @@ PY
   [ -n "$PICK" ] || { echo "COMBINE: no variant has run on this machine; set PICK" >&2; exit 2; }
   echo "COMBINE: $PICK"
   COMBO=""; for v in $PICK; do COMBO="$COMBO ${FLAGS[$v]}"; done
-  if [[ "$COMBO" == *"--gamma 0.99"* && "$COMBO" == *"--critic-atoms"* ]]; then
-    COMBO="$COMBO --critic-v-min -1000 --critic-v-max 1000"
-  fi
   echo "Z-combo flags:$COMBO" | tee "$OUT/tune-combo-flags.txt"
   run Z-combo "${CAP_COMBO:-$CAP}" $COMBO
   VARIANTS="$VARIANTS Z-combo"

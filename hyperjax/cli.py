@@ -31,6 +31,10 @@ class _Parser(argparse.ArgumentParser):
 
 
 DETERMINISTIC_XLA_FLAG = "--xla_gpu_deterministic_ops=true"
+# XLA's Triton GEMMs off: the `fast` preset's programs compiled in 26.4 s instead of 37.0 s and ran
+# at 431k instead of 433k env steps/s (H200, 2026-12-13, experiments/compile_probe.py; BENCHMARKS.md,
+# "Eighth GPU session"). XLA_FLAGS that name the option already keep the user's setting.
+FAST_COMPILE_XLA_FLAG = "--xla_gpu_enable_triton_gemm=false"
 
 
 def _field_type(field):
@@ -221,6 +225,16 @@ def _use_compile_cache(path: str | None) -> None:
   jax.config.update("jax_compilation_cache_dir", path)
 
 
+def use_default_xla_flags() -> None:
+  """Adds ``FAST_COMPILE_XLA_FLAG`` to XLA_FLAGS unless they set the option already. XLA reads
+  XLA_FLAGS when its backend starts (the first computation), so this must come before that;
+  CPU runs ignore the option."""
+  flags = os.environ.get("XLA_FLAGS", "").split()
+  name = FAST_COMPILE_XLA_FLAG.split("=")[0]
+  if not any(f == name or f.startswith(name + "=") for f in flags):
+    os.environ["XLA_FLAGS"] = " ".join(flags + [FAST_COMPILE_XLA_FLAG])
+
+
 def _use_deterministic_ops() -> None:
   """Adds XLA's deterministic-ops flag to XLA_FLAGS. XLA reads it when the GPU backend starts,
   so this must come before the first computation of the process (nothing has run by here)."""
@@ -238,6 +252,7 @@ def main(argv=None) -> int:
       raise UsageError(f"--time-limit must be a positive number of seconds, got {limit}")
     if args.command in ("pretrain", "transfer"):
       _use_compile_cache(getattr(args, "compile_cache", None))
+      use_default_xla_flags()
       if getattr(args, "deterministic", False):
         _use_deterministic_ops()
       from hyperjax.sharding import maybe_initialize_distributed

@@ -251,11 +251,17 @@ PRESETS = {
     # 1,888 with 2048 envs, 1 seed each (BENCHMARKS.md, "Sixth GPU session"). 16 updates at
     # batch 2048 (was 8 at 8192 until the seventh): 1.11x the env steps per second, twice the
     # gradient steps, and 3,201 against 2,332 at ~100 s on an H100, 1 seed (its "I" variant).
-    "fast": dict(steps=40_960_000, num_envs=4096, num_eval_envs=16, episode_length=1000,
+    # Distributional critics (C51, 101 atoms over [-1000, 1000]) and gamma 0.99 (were scalar
+    # critics and 0.97 until the eighth): the first run of any trainer to pass 6,000, at 241.5 s
+    # and 73.9M env steps on an H200, where the scalar gamma-0.97 preset ended at 3,287, scalar
+    # 0.99 at 3,822 and C51 with 0.97 at 5,189 after ~240 s, 1 seed each ("Eighth GPU session").
+    # 240 s steps at ~435k env steps/s are ~90M: the budget covers that, rounded to 30 chunks.
+    "fast": dict(steps=122_880_000, num_envs=4096, num_eval_envs=16, episode_length=1000,
                  eval_every=4_096_000, warmup_steps=204_800, buffer_size=8_388_608,
                  batch_size=2048, updates_per_step=16, policy_delay=2, n_step=3,
                  obs_norm=True, layer_norm=True, actor_hidden=(256, 256),
-                 critic_hidden=(512, 512), gamma=0.97, tau=0.05, expl_noise=0.4,
+                 critic_hidden=(512, 512), critic_atoms=101, critic_v_min=-1000.0,
+                 critic_v_max=1000.0, gamma=0.99, tau=0.05, expl_noise=0.4,
                  expl_noise_min=0.05, actor_lr=3e-4, critic_lr=3e-4),
 }
 
@@ -266,8 +272,11 @@ TRANSFER_OVERRIDES = {
     "cpu": dict(steps=256_000, eval_every=32_000, num_envs=32, warmup_steps=4_096,
                 buffer_size=256_000, updates_per_step=2),
     "paper": dict(steps=1_000_000),
+    # The transfer goal runs (BENCHMARKS.md) used scalar critics and gamma 0.97; the pretraining
+    # preset's C51 critics and gamma 0.99 are not measured on the target tasks yet.
     "fast": dict(steps=1_024_000, num_envs=128, eval_every=128_000, warmup_steps=16_384,
-                 buffer_size=1_024_000, batch_size=2048, updates_per_step=4),
+                 buffer_size=1_024_000, batch_size=2048, updates_per_step=4, critic_atoms=0,
+                 gamma=0.97),
 }
 
 

@@ -149,6 +149,21 @@ def test_brax_caps_per_agent_and_their_errors():
       bench.parse_caps(bad, 600)
 
 
+def test_bench_parts_expand_brax_and_reject_unknown_ones(tmp_path):
+  bench = _experiment_module("bench")
+  assert bench.parse_parts("train,brax,seeds") == ["train", "ppo", "sac", "seeds"]
+  assert bench.parse_parts("ppo, ppo") == ["ppo"]
+  assert bench.parse_parts("sac,brax") == ["sac", "ppo"]
+  for bad in ("", "trian", "env,,td3"):
+    with pytest.raises(SystemExit, match="--parts wants a comma list of env, train, brax"):
+      bench.parse_parts(bad)
+  proc = _run("bench.py", "--tiny", "--parts", "seed", "--out", str(tmp_path / "b"), timeout=120)
+  assert proc.returncode != 0
+  assert proc.stderr.strip().splitlines()[-1] == (
+      "bench.py: --parts wants a comma list of env, train, brax, ppo, sac, seeds, det, got 'seed'")
+  assert not (tmp_path / "b").exists()
+
+
 def test_bench_bad_brax_caps_is_a_one_line_error(tmp_path):
   proc = _run("bench.py", "--tiny", "--parts", "brax", "--brax-caps", "td3:5",
               "--out", str(tmp_path / "b"), timeout=120)
@@ -210,7 +225,7 @@ def test_gpu_tune_tiny_runs_variants_then_combines_the_ones_above_the_reference(
   """experiments/gpu_tune.sh at CPU scale: a table row per variant, and COMBINE's pick (the base
   never counts; REF below every run keeps them all) with the flags it ran."""
   env = dict(os.environ, JAX_PLATFORMS="cpu", PYTHONWARNINGS="ignore", TINY="1", CAP="3",
-             OUT=str(tmp_path / "out"), VARIANTS="A-base F-gamma99", COMBINE="1", REF="-1e9",
+             OUT=str(tmp_path / "out"), VARIANTS="A-base F-gamma97", COMBINE="1", REF="-1e9",
              PATH=os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", ""))
   work = tmp_path / "work"
   work.mkdir()
@@ -219,11 +234,11 @@ def test_gpu_tune_tiny_runs_variants_then_combines_the_ones_above_the_reference(
   proc = subprocess.run(["bash", script], cwd=work, env=env, capture_output=True, text=True,
                         timeout=300)
   assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
-  assert "COMBINE: F-gamma99" in proc.stdout
+  assert "COMBINE: F-gamma97" in proc.stdout
   assert (tmp_path / "out" / "tune-combo-flags.txt").read_text().split() == [
-      "Z-combo", "flags:", "--gamma", "0.99"]
+      "Z-combo", "flags:", "--gamma", "0.97", "--critic-v-min", "-500", "--critic-v-max", "500"]
   table = (tmp_path / "out" / "tune.md").read_text().splitlines()
-  assert [row.split("|")[1].strip() for row in table[2:]] == ["A-base", "F-gamma99", "Z-combo"]
+  assert [row.split("|")[1].strip() for row in table[2:]] == ["A-base", "F-gamma97", "Z-combo"]
   assert all("not run" not in row for row in table)
   bad = subprocess.run(["bash", script], cwd=work, env=dict(env, VARIANTS="Q-nope"),
                        capture_output=True, text=True, timeout=60)

@@ -166,7 +166,27 @@ def test_deterministic_adds_xlas_flag_and_keeps_the_users_flags(tmp_path):
                         capture_output=True, text=True, timeout=600)
   assert_ok(proc)
   flags = json.loads((tmp_path / "r" / "config.json").read_text())["environment"]["xla_flags"]
-  assert flags.split() == before.split() + [cli.DETERMINISTIC_XLA_FLAG]
+  # in-process CLI runs of other tests may have added the fast-compile flag to this process's env
+  fast = [] if cli.FAST_COMPILE_XLA_FLAG in before.split() else [cli.FAST_COMPILE_XLA_FLAG]
+  assert flags.split() == before.split() + fast + [cli.DETERMINISTIC_XLA_FLAG]
+
+
+@pytest.mark.parametrize("before, after", [
+    ("", [cli.FAST_COMPILE_XLA_FLAG]),
+    ("--xla_dump_to=/tmp/d", ["--xla_dump_to=/tmp/d", cli.FAST_COMPILE_XLA_FLAG]),
+    ("--xla_gpu_enable_triton_gemm=true", ["--xla_gpu_enable_triton_gemm=true"]),   # the user's wins
+    ("--xla_gpu_enable_triton_gemm", ["--xla_gpu_enable_triton_gemm"]),
+    # a longer flag that merely starts with the same name is another option: not the user's setting
+    ("--xla_gpu_enable_triton_gemm_any=true",
+     ["--xla_gpu_enable_triton_gemm_any=true", cli.FAST_COMPILE_XLA_FLAG]),
+])
+def test_default_xla_flags_add_the_fast_compile_flag_unless_the_user_set_it(monkeypatch, before,
+                                                                             after):
+  monkeypatch.setenv("XLA_FLAGS", before)
+  cli.use_default_xla_flags()
+  assert os.environ["XLA_FLAGS"].split() == after
+  cli.use_default_xla_flags()   # idempotent
+  assert os.environ["XLA_FLAGS"].split() == after
 
 
 @pytest.fixture(scope="module")
