@@ -25,6 +25,8 @@
 # ended above REF, the best variant's flags), for CAP_COMBO s (default CAP).
 # EXTRA="--steps 200000000": flags added to every variant's command (the preset's 123M env
 # steps end a run at ~290 s on an H200, so a longer CAP needs more steps).
+# TARGET=6000: each run also stops once its eval return reaches TARGET (--target-return), which
+# leaves time for the next variant.
 # TINY=1: the same at CPU scale (point env, smoke preset) to check the script.
 set -u
 export PYTHONWARNINGS=ignore PYTHONUNBUFFERED=1
@@ -51,7 +53,7 @@ nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader 2>
 VARIANTS=${VARIANTS:-A-base C-envs8192}
 run() {   # NAME CAP FLAGS...
   local name=$1 cap=$2; shift 2
-  timeout $((cap + 90)) python -m hyperjax pretrain $BASE "$@" ${EXTRA:-} --seeds 1 --out "runs/tune-$name" \
+  timeout $((cap + 90)) python -m hyperjax pretrain $BASE "$@" ${EXTRA:-} ${TARGET:+--target-return $TARGET} --seeds 1 --out "runs/tune-$name" \
     --force --time-limit "$cap" --ckpt-every 0 2>&1 | grep -v cuda_timer | tee "runs/tune-$name.log"
   # Each run's log and metrics under $OUT at once: a call cut off later still returns them.
   cp "runs/tune-$name.log" "$OUT/tune-$name.log"
@@ -93,24 +95,26 @@ PY
   run Z-combo "${CAP_COMBO:-$CAP}" $COMBO
   VARIANTS="$VARIANTS Z-combo"
 fi
-python - "$OUT" $VARIANTS <<'PY' | tee "$OUT/tune.md"
+python - "$OUT" "${TARGET:-6000}" $VARIANTS <<'PY' | tee "$OUT/tune.md"
 import csv, re, sys
-out, variants = sys.argv[1], sys.argv[2:]
-print("| variant | env steps | final eval return | best eval return | final eval episode length | train env steps/s | compile s | wall s |")
-print("|---|---:|---:|---:|---:|---:|---:|---:|")
+out, target, variants = sys.argv[1], float(sys.argv[2]), sys.argv[3:]
+print(f"| variant | env steps | final eval return | best eval return | final eval episode length | train env steps/s | compile s | wall s | first eval >= {target:g}: wall s (env steps) |")
+print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
 for v in variants:
   try:
     rows = list(csv.DictReader(open(f"runs/tune-{v}/metrics.csv")))
     log = open(f"runs/tune-{v}.log").read()
   except OSError:
-    print(f"| {v} | not run | | | | | | |"); continue
+    print(f"| {v} | not run | | | | | | | |"); continue
   rates = re.findall(r"(\d+)k steps/s", log)
   comp = re.search(r"compile ([\d.]+)s\)", log)
   ret = [float(r["eval_return"]) for r in rows]
+  first = next((r for r in rows if float(r["eval_return"]) >= target), None)
+  hit = f"{float(first['wall_s']):.1f} ({int(first['env_steps']):,})" if first else "-"
   print(f"| {v} | {int(rows[-1]['env_steps']):,} | {ret[-1]:.0f} | {max(ret):.0f} | "
         f"{float(rows[-1]['eval_length']):.0f} | "
         f"{rates[-1] + 'k' if rates else '-'} | {comp.group(1) if comp else '-'} | "
-        f"{float(rows[-1]['wall_s']):.1f} |")
+        f"{float(rows[-1]['wall_s']):.1f} | {hit} |")
 PY
 # One tarball of the logs, configs and metrics (few files come back from a device call).
 tar czf "$OUT/tune.tgz" $(for v in $VARIANTS; do ls -d runs/tune-$v.log runs/tune-$v/config.json \

@@ -11,6 +11,7 @@ import argparse
 import dataclasses
 import glob
 import json
+import math
 import os
 import sys
 import typing
@@ -121,6 +122,10 @@ def _add_run_options(parser, presets: str, seeds_help: str) -> None:
                       "(default: 5)")
   parser.add_argument("--time-limit", type=float, default=None,
                       help="stop after the chunk that ends past this many seconds (default: none)")
+  parser.add_argument("--target-return", type=float, default=None, metavar="R",
+                      help="stop after the first evaluation whose return, averaged over the "
+                      "program's runs, reaches R, e.g. 6000, the paper's solve threshold (the "
+                      "final evaluation still runs; default: none)")
   parser.add_argument("--compile-cache", default=os.environ.get("HYPERJAX_COMPILE_CACHE"),
                       metavar="DIR", help="keep compiled programs in DIR (JAX's persistent "
                       "compilation cache) so that a repeated run, a resume or the next direction "
@@ -250,6 +255,9 @@ def main(argv=None) -> int:
     limit = getattr(args, "time_limit", None)
     if limit is not None and not (limit > 0 and limit < float("inf")):
       raise UsageError(f"--time-limit must be a positive number of seconds, got {limit}")
+    target = getattr(args, "target_return", None)
+    if target is not None and not math.isfinite(target):
+      raise UsageError(f"--target-return must be a finite number, got {target}")
     if args.command in ("pretrain", "transfer"):
       _use_compile_cache(getattr(args, "compile_cache", None))
       use_default_xla_flags()

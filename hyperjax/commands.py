@@ -71,7 +71,8 @@ def pretrain(args) -> str:
   try:
     result = run_training(cfg, env, policy, keys, stack_hparams([hp] * len(seeds)), {},
                           labels, writer=writer, quiet=args.quiet, title="pretrain",
-                          time_limit_s=args.time_limit, ckpt_dir=os.path.join(run_dir, "ckpt"),
+                          time_limit_s=args.time_limit, target_return=args.target_return,
+                          ckpt_dir=os.path.join(run_dir, "ckpt"),
                           ckpt_every=_ckpt_every(args), resume=bool(getattr(args, "resume", None)))
   finally:
     writer.close()
@@ -247,6 +248,7 @@ def transfer(args) -> str:
       else:
         result = run_training(cfg, env, policy, keys, hps, method_frozen, labels, writer=writer,
                               quiet=args.quiet, title=method, time_limit_s=args.time_limit,
+                              target_return=args.target_return,
                               ckpt_dir=os.path.join(run_dir, "ckpt", method),
                               ckpt_every=ckpt_every, resume=bool(resume),
                               programs=programs.pop(method))

@@ -183,8 +183,8 @@ def prepare(cfg, env, policy, keys, hparams, frozen, names: Sequence[str] = PROG
 def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict], *,
                  writer=None, quiet: bool = False, title: str = "train",
                  on_chunk: Callable | None = None, log=print,
-                 time_limit_s: float | None = None, ckpt_dir: str | None = None,
-                 ckpt_every: int = 0, resume: bool = False,
+                 time_limit_s: float | None = None, target_return: float | None = None,
+                 ckpt_dir: str | None = None, ckpt_every: int = 0, resume: bool = False,
                  programs: Programs | None = None) -> RunResult:
   """Runs init, warm-up, ``num_chunks`` chunks and the final evaluation for a batch of runs.
 
@@ -195,6 +195,8 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
     time_limit_s: stop after the first chunk that ends past this wall-clock budget (compile
       included, unless ``programs`` were compiled beforehand); the final evaluation still runs
       and the rows say how far the run got.
+    target_return: stop after the first chunk whose evaluation (of the params at the chunk's
+      start) has a mean return over the runs of at least this; the final evaluation still runs.
     ckpt_dir, ckpt_every: save the whole training state every ``ckpt_every`` chunks (0: never).
     resume: continue from the newest complete checkpoint in ``ckpt_dir`` (if any); metrics.csv
       is cut back to what it held at that checkpoint, so the finished run's rows and params are
@@ -266,7 +268,16 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
           metrics_bytes=writer.size() if writer is not None else 0))
     if on_chunk is not None:
       on_chunk(k, state)
-    if time_limit_s is not None and time.perf_counter() - t0 > time_limit_s and k + 1 < cfg.num_chunks:
+    if k + 1 == cfg.num_chunks:
+      break
+    mean_return = float(np.mean(np.asarray(metrics["eval_return"])))
+    if target_return is not None and mean_return >= target_return:
+      steps_at = steps_at[: k + 2]
+      log(f"[{title}] target return {target_return:g} reached: mean eval return {mean_return:.1f} "
+          f"at {_fmt_steps(steps_at[k])} env steps, known after {wall:.1f}s; stopping at "
+          f"{_fmt_steps(steps_at[-1])} env steps")
+      break
+    if time_limit_s is not None and time.perf_counter() - t0 > time_limit_s:
       steps_at = steps_at[: k + 2]
       log(f"[{title}] time limit of {time_limit_s:.0f}s reached after chunk {k + 1}: stopping at "
           f"{_fmt_steps(steps_at[-1])} env steps")

@@ -156,6 +156,22 @@ def test_compile_cache_is_filled_and_a_cached_run_gives_the_same_rows(workspace,
   assert sorted(os.listdir(cache)) == sorted(entries)   # nothing new to compile: all cached
 
 
+def test_target_return_stops_the_run_after_the_chunk_that_reached_it(workspace, tmp_path):
+  """--target-return -1000 is reached by the first evaluation: the run stops after chunk 1, its
+  rows are the full run's first rows, and the final evaluation is at chunk 1's end."""
+  cache = workspace.parent / f"{workspace.name}-xla-cache"
+  proc = run_cli(["pretrain", *POINT, "--seeds", 2, "--out", tmp_path / "t", "--compile-cache",
+                  cache, "--target-return", "-1000"], cwd=tmp_path)
+  assert_ok(proc)
+  assert re.search(r"\[pretrain\] target return -1000 reached: mean eval return -?[\d.]+ at "
+                   r"3\.2k env steps, known after [\d.]+s; stopping at 6\.4k env steps", proc.stdout)
+  drop_wall = lambda rows: [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
+  rows, full = read_rows(tmp_path / "t")[1], read_rows(workspace / "runs" / "p")[1]
+  assert [int(r["env_steps"]) for r in rows] == [3200, 3200, 6400, 6400]
+  assert drop_wall(rows[:2]) == drop_wall(full[:2])
+  assert os.path.isdir(tmp_path / "t" / "llp")
+
+
 def test_deterministic_adds_xlas_flag_and_keeps_the_users_flags(tmp_path):
   """--deterministic puts XLA's deterministic-ops flag into XLA_FLAGS before JAX starts (the
   run's config.json records the flags it ran with), next to the flags already set."""
@@ -285,6 +301,10 @@ def _bad_cases():
                           "--critic-v-max", "10"]),
       ("gamma-0", ["pretrain", *POINT, "--gamma", "0"]),
       ("tau-0", ["pretrain", *POINT, "--tau", "0"]),
+      ("time-limit-0", ["pretrain", *POINT, "--time-limit", "0"]),
+      ("target-return-nan", ["pretrain", *POINT, "--target-return", "nan"]),
+      ("transfer-target-return-inf", ["transfer", "--dir", "+x", *llp, "--preset", "smoke",
+                                      "--target-return", "inf"]),
       ("tau-1.5", ["pretrain", *POINT, "--tau", "1.5"]),
       ("preset-nope", ["pretrain", "--preset", "nope", "--env", "point"]),
       ("env-nope", ["pretrain", "--preset", "smoke", "--env", "nope"]),
@@ -342,6 +362,9 @@ EXPECTED_IN_MESSAGE = {
     "unknown-option": "unrecognized arguments",
     "batch-gt-buffer": "larger than the buffer",
     "compile-cache-is-a-file": "is not a directory",
+    "time-limit-0": "--time-limit must be a positive number of seconds, got 0.0",
+    "target-return-nan": "--target-return must be a finite number, got nan",
+    "transfer-target-return-inf": "--target-return must be a finite number, got inf",
 }
 
 

@@ -102,6 +102,47 @@ def test_host_loop_matches_single_call():
                              rtol=RTOL)
 
 
+def test_target_return_and_time_limit_stop_after_the_chunk_and_still_evaluate():
+  """``target_return`` stops after the first chunk whose eval mean reaches it (>=), the time
+  limit after the first chunk past it; either way the final evaluation runs at the env steps
+  reached, and a target never reached changes nothing (bitwise on the CPU)."""
+  cfg, env, policy = _setup(steps=12_800)   # warm-up + 3 chunks of 3,200 env steps
+  assert cfg.num_chunks == 3
+  keys = jnp.stack([jax.random.PRNGKey(s) for s in (3, 4)])
+  hps = stack_hparams([cfg.hparams()] * 2)
+  labels = [dict(method="pretrain", direction="any", seed=s) for s in (3, 4)]
+  compiler = Compiler()
+  programs = compiler.add(cfg, env, policy, keys, hps, {})
+  compiler.finish()
+
+  def run(**kw):
+    lines = []
+    res = run_training(cfg, env, policy, keys, hps, {}, labels, quiet=True, programs=programs,
+                       log=lines.append, **kw)
+    return res, lines
+
+  full, lines = run()
+  assert lines == [] and [r["env_steps"] for r in full.rows[::2]] == [3200, 6400, 9600, 12800]
+  means = [float(np.mean([r["eval_return"] for r in full.rows[2 * i: 2 * i + 2]]))
+           for i in range(3)]   # the eval of each chunk (params at its start), mean of 2 seeds
+  cases = [(dict(target_return=means[0]), 1), (dict(time_limit_s=1e-9), 1)]
+  best = max(means)   # first reached at chunk means.index(best) + 1 (>=, not >)
+  cases.append((dict(target_return=best), means.index(best) + 1))
+  for kw, stop_after in cases:
+    early, lines = run(**kw)
+    assert len(lines) == (stop_after < 3), lines
+    assert [r["env_steps"] for r in early.rows[::2]] == [3200 * (i + 1) for i in range(stop_after + 1)]
+    # the chunks it ran are the full run's chunks, bitwise
+    assert early.rows[: 2 * stop_after] == [dict(r, wall_s=e["wall_s"]) for r, e in
+                                           zip(full.rows[: 2 * stop_after], early.rows)]
+    assert int(early.state.iteration[0]) == cfg.warmup_iters + stop_after * cfg.iters_per_chunk
+  assert run(target_return=means[0])[1][0].startswith("[train] target return ")
+  assert run(time_limit_s=1e-9)[1][0].startswith("[train] time limit of 0s reached after chunk 1")
+  never, lines = run(target_return=1e9)
+  assert lines == [] and [dict(r, wall_s=0) for r in never.rows] == [dict(r, wall_s=0) for r in full.rows]
+  chex.assert_trees_all_equal(never.state.learner.policy, full.state.learner.policy)
+
+
 def test_programs_compiled_together_give_the_same_runs():
   """Transfer compiles several batches' programs concurrently before running them: each run must
   be bitwise what compiling it alone gives (same programs, same inputs, same device)."""
