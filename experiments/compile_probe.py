@@ -10,7 +10,10 @@ chunks (timed after the first, which still includes its first-call costs). Run i
 
 Config fields are set with the flags of `hyperjax pretrain` (``--batch-size 2048`` ...).
 
-Prints one JSON line: compile_s, chunk_s (median of the timed chunks), env_steps_per_s.
+``--seeds N`` vmaps N seeds in the one program (seed scaling: compare chunk_median_s with 1).
+
+Prints one JSON line: compile_s, chunk_s (median of the timed chunks), env_steps_per_s (summed
+over the seeds).
 """
 
 from __future__ import annotations
@@ -32,10 +35,13 @@ def main(argv=None):
   p = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
   p.add_argument("--preset", default="fast")
   p.add_argument("--chunks", type=int, default=2, help="chunks to run after compiling (>= 1)")
+  p.add_argument("--seeds", type=int, default=1, help="seeds under vmap in the one program (>= 1)")
   cli._add_config_options(p)   # every config field as `hyperjax pretrain` takes it
   args = p.parse_args(argv)
   if args.chunks < 1:
     raise SystemExit("compile_probe.py: --chunks must be >= 1")
+  if args.seeds < 1:
+    raise SystemExit("compile_probe.py: --seeds must be >= 1")
   from hyperjax.commands import build_env
   from hyperjax.config import make_config
   from hyperjax.ddpg import make_actor_policy
@@ -49,8 +55,8 @@ def main(argv=None):
   env = build_env(cfg)
   policy = make_actor_policy(env.observation_size, env.action_size, cfg.actor_hidden,
                              cfg.layer_norm)
-  keys = jax.numpy.stack([jax.random.PRNGKey(0)])
-  hparams = stack_hparams([cfg.hparams()])
+  keys = jax.numpy.stack([jax.random.PRNGKey(s) for s in range(args.seeds)])
+  hparams = stack_hparams([cfg.hparams()] * args.seeds)
   t0 = time.perf_counter()
   programs = prepare(cfg, env, policy, keys, hparams, {})
   compile_s = time.perf_counter() - t0
@@ -67,10 +73,10 @@ def main(argv=None):
   chunk_s = float(np.median(timed))
   print(json.dumps(dict(
       xla_flags=os.environ.get("XLA_FLAGS", ""), device=jax.devices()[0].device_kind,
-      preset=args.preset, overrides={k: str(v) for k, v in overrides.items()},
+      preset=args.preset, seeds=args.seeds, overrides={k: str(v) for k, v in overrides.items()},
       setup_s=round(t0 - t_start, 2), compile_s=round(compile_s, 2),
       chunk_s=[round(t, 3) for t in times], chunk_median_s=round(chunk_s, 3),
-      env_steps_per_s=round(cfg.iters_per_chunk * cfg.num_envs / chunk_s),
+      env_steps_per_s=round(cfg.iters_per_chunk * cfg.num_envs * args.seeds / chunk_s),
       eval_return=float(np.asarray(metrics["eval_return"]).mean()))))
 
 

@@ -243,3 +243,29 @@ def test_gpu_tune_tiny_runs_variants_then_combines_the_ones_above_the_reference(
   bad = subprocess.run(["bash", script], cwd=work, env=dict(env, VARIANTS="Q-nope"),
                        capture_output=True, text=True, timeout=60)
   assert bad.returncode == 2 and bad.stderr.strip() == "unknown variant Q-nope"
+
+
+def test_xla_probe_tiny_one_row_per_setting_and_seed_count_and_failures_shown(tmp_path):
+  """experiments/xla_probe.sh at CPU scale: a fresh process per XLA_FLAGS setting (a setting
+  XLA rejects becomes a "failed" row, not a crash), then the extra seed counts with the first."""
+  env = dict(os.environ, JAX_PLATFORMS="cpu", PYTHONWARNINGS="ignore", TINY="1",
+             OUT=str(tmp_path / "out"), SEEDS="1 2",
+             PROBE="--preset smoke --env point --chunks 1",
+             SETTINGS="--xla_gpu_graph_min_graph_size=1\n--xla_no_such_flag=1",
+             PATH=os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", ""))
+  proc = subprocess.run(["bash", os.path.join(REPO, "experiments", "xla_probe.sh")],
+                        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=400)
+  assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+  rows = [r.split("|")[1:-1] for r in
+          (tmp_path / "out" / "xla_probe.md").read_text().splitlines()[2:]]
+  assert len(rows) == 3, rows
+  assert rows[0][0].strip() == "`--xla_gpu_graph_min_graph_size=1`" and rows[0][1].strip() == "1"
+  assert rows[0][5].strip() == "1.00x"
+  assert rows[1][0].strip().startswith("failed:") and "xla_no_such_flag" in rows[1][0]
+  assert rows[2][0].strip() == "`--xla_gpu_graph_min_graph_size=1`" and rows[2][1].strip() == "2"
+  probes = [json.loads(line) for line in (tmp_path / "out" / "xla_probe.jsonl").read_text()
+            .splitlines() if line.startswith("{")]
+  assert [p["seeds"] for p in probes] == [1, 2]
+  # smoke: a chunk is 3,200 env steps per seed
+  assert probes[1]["env_steps_per_s"] == pytest.approx(2 * 3200 / probes[1]["chunk_median_s"],
+                                                       rel=0.01)
