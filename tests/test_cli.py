@@ -266,6 +266,22 @@ def test_figures_writes_pngs_and_results_table(workspace, transfer_run):
   assert "hlp" in text and "-x" in text
 
 
+@pytest.mark.parametrize("target", ["pretrain", "transfer"])
+def test_make_variables_become_cli_options(target):
+  """The Make variables of README's list reach the command line (a dry run: nothing runs)."""
+  proc = subprocess.run(["make", "-n", target, "DIR=-x", "PRESET=fast", "SEEDS=3", "STEPS=99",
+                         "TIME_LIMIT=120", "TARGET=6000", "CKPT_EVERY=0", "DETERMINISTIC=1",
+                         "QUIET=1", "PY_RUN=python3"], cwd=REPO, capture_output=True, text=True,
+                        timeout=60)
+  assert proc.returncode == 0, proc.stderr
+  words = proc.stdout.split()
+  pairs = {(words[i], words[i + 1]) for i in range(len(words) - 1)}
+  assert {("--preset", "fast"), ("--seeds", "3"), ("--steps", "99"), ("--time-limit", "120"),
+          ("--target-return", "6000"), ("--ckpt-every", "0")} <= pairs
+  assert "--deterministic" in words and "--quiet" in words
+  assert (("--dir", "'-x'") in pairs) == (target == "transfer")
+
+
 def test_make_pretrain_on_ant(tmp_path):
   """The slow one: ``make pretrain`` on the default env (MJX Ant compiled on the CPU)."""
   out = tmp_path / "ant"
