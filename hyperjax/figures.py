@@ -327,7 +327,7 @@ def figure_pretrain(runs: list[str], out_png: str, threshold: float = THRESHOLD)
     fig, ax = plt.subplots(figsize=(5.0, 3.3))
     for name, curves in lines:
       n = len({(c.run, c.seed) for c in curves})
-      _plot_band(ax, curves, colors[name], f"{name} (n={n} seeds)")
+      _plot_band(ax, curves, colors[name], f"{name} (n={n} seed{'' if n == 1 else 's'})")
     ax.axhline(threshold, color="0.3", linestyle="--", linewidth=1.0,
                label=f"solve threshold ({threshold:g})")
     ax.set_xlabel(STEPS_LABEL)
