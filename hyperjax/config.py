@@ -252,7 +252,7 @@ PRESETS = {
     # batch 2048 (was 8 at 8192 until the seventh): 1.11x the env steps per second, twice the
     # gradient steps, and 3,201 against 2,332 at ~100 s on an H100, 1 seed (its "I" variant).
     # Distributional critics (C51, 101 atoms over [-1000, 1000]) and gamma 0.99 (were scalar
-    # critics and 0.97 until the eighth): the first run of any trainer to pass 6,000, at 241.5 s
+    # critics and 0.97 until the eighth): the first run in BENCHMARKS.md to pass 6,000, at 241.5 s
     # and 73.9M env steps on an H200, where the scalar gamma-0.97 preset ended at 3,287, scalar
     # 0.99 at 3,822 and C51 with 0.97 at 5,189 after ~240 s, 1 seed each ("Eighth GPU session").
     # 240 s steps at ~435k env steps/s are ~90M: the budget covers that, rounded to 30 chunks.
