@@ -363,6 +363,40 @@ def write_markdown(results, path):
   return "\n".join(lines)
 
 
+BLOCK_BEGIN = "<!-- make bench: begin (bench.py rewrites this block; edit outside it) -->"
+BLOCK_END = "<!-- make bench: end -->"
+
+
+def _read_block(path: str):
+  """(text, begin, end) of ``path``'s `make bench` block (-1, -1 without one); a broken block
+  is a one-line error (checked before a benchmark runs, so a long run is not lost to it)."""
+  text = open(path).read() if os.path.exists(path) else "# Benchmarks\n\n"
+  begin, end = text.find(BLOCK_BEGIN), text.find(BLOCK_END)
+  if (begin < 0) != (end < 0) or end < begin or text.count(BLOCK_BEGIN) > 1:
+    raise SystemExit(f"bench.py: {path} has a broken `make bench` block (markers missing, "
+                     f"repeated or out of order); fix or remove it")
+  return text, begin, end
+
+
+def update_benchmarks_md(table: str, path: str) -> None:
+  """Puts ``table`` (``write_markdown``'s text: card, jax, date and command first) into the
+  marked block of ``path``, replacing the block's earlier content; without the block yet, adds
+  it before the file's first ``## `` section (a new file: under a ``# Benchmarks`` title)."""
+  block = "\n".join([BLOCK_BEGIN, "## The latest `make bench` run", "", table.rstrip("\n"),
+                     BLOCK_END])
+  text, begin, end = _read_block(path)
+  if begin >= 0:
+    text = text[:begin] + block + text[end + len(BLOCK_END):]
+  else:
+    at = text.find("\n## ")
+    text = (text.rstrip("\n") + "\n\n" + block + "\n" if at < 0 else
+            text[:at + 1] + block + "\n\n" + text[at + 1:])
+  tmp = path + ".tmp"
+  with open(tmp, "w") as f:
+    f.write(text)
+  os.replace(tmp, path)
+
+
 PARTS = ("env", "train", "brax", "ppo", "sac", "seeds", "det")
 
 
@@ -415,7 +449,33 @@ def main(argv=None):
   p.add_argument("--env-sizes", default="256,1024,4096,16384,32768")
   p.add_argument("--env-steps", type=int, default=100)
   p.add_argument("--seed-counts", default="1,4,8,16", help="seed counts of the seed-scaling part")
+  p.add_argument("--benchmarks-md", default=None, metavar="FILE",
+                 help="also put the table into the `make bench` block of FILE ('off': no; "
+                      "default: the repository's BENCHMARKS.md, off with --tiny)")
+  p.add_argument("--from-json", default=None, metavar="BENCH_JSON",
+                 help="run nothing: write the table of this bench.json (e.g. one a GPU run "
+                      "returned) to --out's bench.md and to --benchmarks-md")
   args = p.parse_args(argv)
+  md_path = args.benchmarks_md
+  if md_path is None:
+    md_path = "off" if args.tiny else os.path.join(
+        os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "BENCHMARKS.md")
+  md_path = None if md_path == "off" else md_path
+  if md_path:
+    _read_block(md_path)   # a broken block fails now, not after the benchmark
+  if args.from_json is not None:
+    try:
+      with open(args.from_json) as f:
+        results = json.load(f)
+      results["info"]["device"]
+    except (OSError, ValueError, KeyError, TypeError) as e:
+      raise SystemExit(f"bench.py: --from-json {args.from_json} is not a bench.json: {e}")
+    os.makedirs(args.out, exist_ok=True)
+    table = write_markdown(results, os.path.join(args.out, "bench.md"))
+    if md_path:
+      update_benchmarks_md(table, md_path)
+    print(table)
+    return 0
   caps = parse_caps(args.brax_caps, args.time_cap)   # a bad cap fails before anything runs
   parts = parse_parts(args.parts)
   from hyperjax.cli import use_default_xla_flags
@@ -462,7 +522,10 @@ def main(argv=None):
         env_name, on_rows=save_seed_rows)
   save()
   table = write_markdown(results, os.path.join(args.out, "bench.md"))
-  log(f"wrote {args.out}/bench.json and {args.out}/bench.md")
+  if md_path:
+    update_benchmarks_md(table, md_path)
+  log(f"wrote {args.out}/bench.json and {args.out}/bench.md"
+      + (f", and the `make bench` block of {md_path}" if md_path else ""))
   log(table)
   return 0
 

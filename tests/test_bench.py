@@ -33,14 +33,53 @@ def _experiment_module(name):
 def bench(tmp_path_factory):
   """One tiny bench of every part but `env` (Brax's MJX Ant; not a CPU test): its JSON and table."""
   out = tmp_path_factory.mktemp("bench")
-  proc = _run("bench.py", "--tiny", "--parts", "train,brax,seeds,det", "--out", str(out))
+  (out / "B.md").write_text(BENCHMARKS_BEFORE)
+  proc = _run("bench.py", "--tiny", "--parts", "train,brax,seeds,det", "--out", str(out),
+              "--benchmarks-md", str(out / "B.md"))
   assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
   results = json.loads((out / "bench.json").read_text())
-  return results, (out / "bench.md").read_text()
+  return results, (out / "bench.md").read_text(), out
+
+
+BENCHMARKS_BEFORE = "# Benchmarks\n\nIntro.\n\n## An older section\n\nOld numbers.\n"
+
+
+def test_bench_puts_its_table_into_the_benchmarks_md_block_and_from_json_replaces_it(bench,
+                                                                                   tmp_path):
+  """The table (card, jax, date, command first) goes into a marked block before the file's
+  first section, the rest kept; --from-json re-renders a bench.json into the same block (one
+  block, not two) and runs nothing; a broken block is a one-line error before anything runs."""
+  bench_mod = _experiment_module("bench")
+  _, table, out = bench
+  text = (out / "B.md").read_text()
+  block = "\n".join([bench_mod.BLOCK_BEGIN, "## The latest `make bench` run", "", table.rstrip("\n"),
+                     bench_mod.BLOCK_END])
+  assert text == "# Benchmarks\n\nIntro.\n\n" + block + "\n\n## An older section\n\nOld numbers.\n"
+  assert table.startswith("Card: cpu; jax ")
+  again = tmp_path / "again"
+  proc = _run("bench.py", "--from-json", str(out / "bench.json"), "--out", str(again),
+              "--benchmarks-md", str(out / "B.md"), timeout=60)
+  assert proc.returncode == 0, proc.stderr[-2000:]
+  assert (out / "B.md").read_text() == text and (again / "bench.md").read_text() == table
+  assert sorted(os.listdir(again)) == ["bench.md"]
+  fresh = tmp_path / "new.md"   # no file yet: a title and the block
+  bench_mod.update_benchmarks_md("T\n", str(fresh))
+  assert fresh.read_text() == "# Benchmarks\n\n" + "\n".join(
+      [bench_mod.BLOCK_BEGIN, "## The latest `make bench` run", "", "T", bench_mod.BLOCK_END]) + "\n"
+  broken = tmp_path / "broken.md"
+  broken.write_text("# B\n\n" + bench_mod.BLOCK_BEGIN + "\nhalf a block\n")
+  proc = _run("bench.py", "--tiny", "--parts", "train", "--out", str(tmp_path / "b"),
+              "--benchmarks-md", str(broken), timeout=60)
+  assert proc.returncode != 0 and not (tmp_path / "b").exists()
+  assert proc.stderr.strip().splitlines()[-1].startswith(
+      f"bench.py: {broken} has a broken `make bench` block")
+  proc = _run("bench.py", "--from-json", str(broken), "--out", str(tmp_path / "c"), timeout=60)
+  assert proc.returncode != 0 and proc.stderr.strip().splitlines()[-1].startswith(
+      f"bench.py: --from-json {broken} is not a bench.json")
 
 
 def test_bench_tiny_writes_every_requested_part(bench):
-  results, _ = bench
+  results, _, _ = bench
   for key in ("ours", "brax_ppo", "brax_sac", "seeds", "determinism"):
     assert key in results, key
   assert "env" not in results   # not requested
@@ -48,7 +87,7 @@ def test_bench_tiny_writes_every_requested_part(bench):
 
 
 def test_bench_time_to_threshold_entries_are_consistent(bench):
-  results, table = bench
+  results, table, _ = bench
   for key, trainer in (("ours", "hyperjax DDPG (twin critics)"), ("brax_ppo", "brax ppo"),
                        ("brax_sac", "brax sac")):
     r = results[key]
@@ -65,7 +104,7 @@ def test_bench_time_to_threshold_entries_are_consistent(bench):
 
 
 def test_bench_seed_scaling_is_relative_to_one_seed(bench):
-  results, table = bench
+  results, table, _ = bench
   rows = results["seeds"]
   assert [r["seeds"] for r in rows] == [1, 2]
   assert rows[0]["ratio_to_1"] == 1.0
@@ -90,7 +129,7 @@ def test_seed_scaling_hands_over_its_rows_after_every_seed_count():
 
 
 def test_bench_determinism_is_bitwise_on_the_cpu(bench):
-  results, table = bench
+  results, table, _ = bench
   det = results["determinism"]
   assert det["bitwise_equal"] is True
   assert det["max_abs_param_diff"] == 0.0
