@@ -255,7 +255,8 @@ PRESETS = {
     # critics and 0.97 until the eighth): the first run in BENCHMARKS.md to pass 6,000, at 241.5 s
     # and 73.9M env steps on an H200, where the scalar gamma-0.97 preset ended at 3,287, scalar
     # 0.99 at 3,822 and C51 with 0.97 at 5,189 after ~240 s, 1 seed each ("Eighth GPU session").
-    # 240 s steps at ~435k env steps/s are ~90M: the budget covers that, rounded to 30 chunks.
+    # Its budget, 122.88M env steps (30 chunks; was 40.96M), is ~330 s at that run's 365k env
+    # steps/s: room past the 73.9M at which it reached 6,000.
     "fast": dict(steps=122_880_000, num_envs=4096, num_eval_envs=16, episode_length=1000,
                  eval_every=4_096_000, warmup_steps=204_800, buffer_size=8_388_608,
                  batch_size=2048, updates_per_step=16, policy_delay=2, n_step=3,
