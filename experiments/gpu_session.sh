@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
 # The GPU measurements of one device session, as three calls of under 10 minutes each on one warm
 # machine (each call's limit), run as `bash experiments/gpu_session.sh STAGE`:
-#   1: pretrain the LLPs (PRESET=fast, 2 seeds under vmap, time-limited); the zero-shot evaluation
+#   1: pretrain the LLPs (PRESET=fast, 2 seeds under vmap, time-limited to CAP s; TARGET=6000
+#      also stops them once their mean eval return reaches 6,000); the zero-shot evaluation
 #      of that LLP on the four directions (ZEROSHOT=0 skips it); seed scaling (1, 4, 16 seeds under
-#      vmap) with compile time and each program's device memory. PRETRAIN=0 skips the pretraining
-#      and uses the LLP already in runs/pre or in the tarball $LLP_TGZ (default gpu-carry/pre.tgz).
+#      vmap) with compile time and each program's device memory (SCALING=0 skips it).
+#      PRETRAIN=0 skips the pretraining and uses the LLP already in runs/pre or in the tarball
+#      $LLP_TGZ (default gpu-carry/pre.tgz).
 #   2: the transfer goal run: 4 directions x {hlp, finetune} x 5 seeds x 1.04M env steps (the
 #      preset's 1,024,000 rounded up to whole chunks), one command; both methods' programs
 #      compile together before the first runs. Its command wall-clock is the goal's number.
@@ -48,14 +50,16 @@ case "$STAGE" in
     if [ "${PRETRAIN:-1}" = 1 ]; then   # PRETRAIN=0: keep the LLP in runs/pre (or $LLP_TGZ)
       t0=$(date +%s)
       timeout $((CAP + 120)) python -m hyperjax pretrain $PRE --seeds 2 --out runs/pre --force \
-        --time-limit "$CAP" --ckpt-every 0 2>&1 | tee "$OUT/pre.log"
+        --time-limit "$CAP" ${TARGET:+--target-return $TARGET} --ckpt-every 0 2>&1 \
+        | tee "$OUT/pre.log"
       echo "pretrain command wall: $(( $(date +%s) - t0 )) s" | tee -a "$OUT/pre.log"
       tar czf "$OUT/pre.tgz" runs/pre/config.json runs/pre/metrics.csv runs/pre/llp
     fi
     # The zero-shot row of the transfer table (evaluation only, about a minute), unless ZEROSHOT=0.
     [ "${ZEROSHOT:-1}" = 1 ] && transfer zeroshot runs/tr-zeroshot 150
-    timeout "${SEEDS_TIMEOUT:-330}" python experiments/bench.py $BENCH --parts seeds \
-      --seed-counts "$COUNTS" --out "$OUT/seeds" 2>&1 | tee "$OUT/seeds.log" ;;
+    # Seed scaling, unless SCALING=0.
+    [ "${SCALING:-1}" = 1 ] && timeout "${SEEDS_TIMEOUT:-330}" python experiments/bench.py $BENCH \
+      --parts seeds --seed-counts "$COUNTS" --out "$OUT/seeds" 2>&1 | tee "$OUT/seeds.log" ;;
   2)   # no compile cache: the goal counts compilation
     transfer hlp,finetune runs/tr-goal "${GOAL_TIMEOUT:-575}" ;;
   3)
