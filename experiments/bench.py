@@ -126,17 +126,15 @@ def bench_ours(preset, threshold, time_cap, seeds, log, env_name="ant", steps=No
   keys = jnp.stack([jax.random.PRNGKey(s) for s in range(seeds)])
   labels = [dict(method="pretrain", direction="any", seed=s) for s in range(seeds)]
   t0 = time.perf_counter()
-  watch = _ThresholdWatch(threshold, t0)
-  result = None
-  try:
-    result = run_training(cfg, env, policy, keys, stack_hparams([cfg.hparams()] * seeds), {},
-                          labels, writer=watch, quiet=True, time_limit_s=time_cap)
-  except _Reached:
-    pass
+  watch = _ThresholdWatch(threshold, t0, stop=False)
+  # The trainer's own stop (--target-return): after the chunk that reached it, then its final
+  # evaluation, whose row the watch also records.
+  result = run_training(cfg, env, policy, keys, stack_hparams([cfg.hparams()] * seeds), {},
+                        labels, writer=watch, quiet=True, time_limit_s=time_cap,
+                        target_return=threshold)
   out = dict(trainer="hyperjax DDPG (twin critics)", preset=preset, seeds=seeds,
              threshold=threshold, reached=watch.reached, curve=watch.curve,
-             wall_s=time.perf_counter() - t0,
-             compile_s=result.compile_s if result is not None else None)
+             wall_s=time.perf_counter() - t0, compile_s=result.compile_s)
   log(f"hyperjax {preset}: reached {watch.reached} (cap {time_cap}s)")
   return out
 

@@ -24,7 +24,8 @@
 # eighth session), of each group of exclusive variants (D E K; C N; H M) only the best (if none
 # ended above REF, the best variant's flags), for CAP_COMBO s (default CAP).
 # EXTRA="--steps 200000000": flags added to every variant's command (the preset's 123M env
-# steps end a run at ~290 s on an H200, so a longer CAP needs more steps).
+# steps end a run at ~370 s on an H200: 365k env steps/s and the compile; a longer CAP needs
+# more steps).
 # TARGET=6000: each run also stops once its eval return reaches TARGET (--target-return), which
 # leaves time for the next variant.
 # TINY=1: the same at CPU scale (point env, smoke preset) to check the script.

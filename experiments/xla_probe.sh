@@ -13,7 +13,8 @@ export PYTHONWARNINGS=ignore PYTHONUNBUFFERED=1
 OUT=${OUT:-runs/gpu-out}; mkdir -p "$OUT"
 HERE=$(cd "$(dirname "$0")" && pwd)
 if [ "${TINY:-0}" = 1 ]; then PROBE=${PROBE:---preset smoke --env point}; else PROBE=${PROBE:---preset fast}; fi
-TRITON="--xla_gpu_enable_triton_gemm=false"
+TRITON=$(cd "$HERE/.." && python -c 'from hyperjax.cli import FAST_COMPILE_XLA_FLAG; print(FAST_COMPILE_XLA_FLAG)') \
+  || { echo "xla_probe.sh: cannot import hyperjax" >&2; exit 2; }
 SETTINGS=${SETTINGS:-"$TRITON
 $TRITON --xla_gpu_enable_command_buffer=+WHILE,+CONDITIONAL
 $TRITON --xla_gpu_enable_command_buffer=+WHILE,+CONDITIONAL --xla_gpu_graph_min_graph_size=1"}
