@@ -11,6 +11,7 @@ chunks (timed after the first, which still includes its first-call costs). Run i
 Config fields are set with the flags of `hyperjax pretrain` (``--batch-size 2048`` ...).
 
 ``--seeds N`` vmaps N seeds in the one program (seed scaling: compare chunk_median_s with 1).
+``--trace DIR`` then profiles one more chunk (``trace_summary.py``: device time per named scope).
 
 Prints one JSON line: compile_s, chunk_s (median of the timed chunks), env_steps_per_s (summed
 over the seeds).
@@ -36,6 +37,9 @@ def main(argv=None):
   p.add_argument("--preset", default="fast")
   p.add_argument("--chunks", type=int, default=2, help="chunks to run after compiling (>= 1)")
   p.add_argument("--seeds", type=int, default=1, help="seeds under vmap in the one program (>= 1)")
+  p.add_argument("--trace", default=None, metavar="DIR",
+                 help="then profile one more chunk into DIR (jax.profiler, with the chunk's HLO "
+                      "text) and print trace_summary.py's table of it")
   cli._add_config_options(p)   # every config field as `hyperjax pretrain` takes it
   args = p.parse_args(argv)
   if args.chunks < 1:
@@ -70,6 +74,20 @@ def main(argv=None):
     jax.block_until_ready(metrics)
     times.append(time.perf_counter() - t)
   timed = times[1:] or times
+  if args.trace:
+    os.makedirs(args.trace, exist_ok=True)
+    with open(os.path.join(args.trace, "chunk.hlo.txt"), "w") as f:
+      f.write(c["chunk"].as_text())
+    with jax.profiler.trace(args.trace, create_perfetto_trace=True):
+      state, metrics = c["chunk"](state, programs.hparams, {})
+      jax.block_until_ready(metrics)
+    import trace_summary
+    summary = trace_summary.summarize(trace_summary.find_trace(args.trace),
+                                      open(os.path.join(args.trace, "chunk.hlo.txt")).read(),
+                                      cfg.iters_per_chunk)
+    with open(os.path.join(args.trace, "summary.json"), "w") as f:
+      json.dump(summary, f, indent=2)
+    print(trace_summary.table(summary), file=sys.stderr)
   chunk_s = float(np.median(timed))
   print(json.dumps(dict(
       xla_flags=os.environ.get("XLA_FLAGS", ""), device=jax.devices()[0].device_kind,

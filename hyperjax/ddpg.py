@@ -161,19 +161,24 @@ def make_update(cfg, policy: Policy):
     """``do_actor``: None decides from the update counter (``lax.cond``); True/False is a static
     schedule (no device-side branch: the trainer uses it when updates_per_step is a multiple of
     policy_delay, which gives the same sequence of updates)."""
-    (_, critic_metrics), grads = jax.value_and_grad(critic_loss_fn, has_aux=True)(
-        learner.critic, learner, frozen, batch, hp, key)
-    critic, critic_opt = _sgd_step(tx, learner.critic, learner.critic_opt, grads, hp.critic_lr)
+    with jax.named_scope("critic_grad"):   # named scopes: the profile's groups
+      (_, critic_metrics), grads = jax.value_and_grad(critic_loss_fn, has_aux=True)(
+          learner.critic, learner, frozen, batch, hp, key)
+    with jax.named_scope("critic_adam"):
+      critic, critic_opt = _sgd_step(tx, learner.critic, learner.critic_opt, grads, hp.critic_lr)
     learner = learner.replace(critic=critic, critic_opt=critic_opt, updates=learner.updates + 1)
 
     def actor_step(learner):
-      (loss, _), grads = jax.value_and_grad(actor_loss_fn, has_aux=True)(
-          learner.policy, learner, frozen, batch)
-      params, opt = _sgd_step(tx, learner.policy, learner.policy_opt, grads, hp.actor_lr)
-      learner = learner.replace(
-          policy=params, policy_opt=opt,
-          policy_target=optax.incremental_update(params, learner.policy_target, hp.tau),
-          critic_target=optax.incremental_update(learner.critic, learner.critic_target, hp.tau))
+      with jax.named_scope("actor_grad"):
+        (loss, _), grads = jax.value_and_grad(actor_loss_fn, has_aux=True)(
+            learner.policy, learner, frozen, batch)
+      with jax.named_scope("actor_adam"):
+        params, opt = _sgd_step(tx, learner.policy, learner.policy_opt, grads, hp.actor_lr)
+      with jax.named_scope("polyak"):
+        learner = learner.replace(
+            policy=params, policy_opt=opt,
+            policy_target=optax.incremental_update(params, learner.policy_target, hp.tau),
+            critic_target=optax.incremental_update(learner.critic, learner.critic_target, hp.tau))
       return learner, loss, jnp.ones(())
 
     def skip(learner):

@@ -75,7 +75,8 @@ def make_learn(cfg: Config, policy: Policy, buffer, update, static_delay: bool =
 
   def one_update(learner, buffer_state, frozen, hp, key, do_actor=None):
     key_sample, key_loss = jax.random.split(key)
-    batch = buffer.sample(buffer_state, key_sample, hp.gamma)
+    with jax.named_scope("sample"):   # named scopes: the profile's groups (trace_summary.py)
+      batch = buffer.sample(buffer_state, key_sample, hp.gamma)
     return update(learner, frozen, batch, hp, key_loss, do_actor)
 
   def learn(learner, buffer_state, frozen, hp, key):
@@ -179,12 +180,16 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True) -> T
       state, acc, sums = carry
       key, key_noise, key_updates = jax.random.split(state.key, 3)
       obs = state.env_state.obs
-      action = policy.apply(state.learner.policy, frozen, obs[:num_envs], stats_of(state.learner))
-      action = jnp.clip(action + std * jax.random.normal(key_noise, action.shape), -1.0, 1.0)
-      eval_action = policy.apply(snapshot, frozen, obs[num_envs:], snapshot_stats)
-      action = jnp.concatenate([action, eval_action])
-      next_env_state = step_fn(state.env_state, action)
-      state = write(state.replace(key=key), state.env_state, next_env_state, action)
+      with jax.named_scope("act"):
+        action = policy.apply(state.learner.policy, frozen, obs[:num_envs],
+                              stats_of(state.learner))
+        action = jnp.clip(action + std * jax.random.normal(key_noise, action.shape), -1.0, 1.0)
+        eval_action = policy.apply(snapshot, frozen, obs[num_envs:], snapshot_stats)
+        action = jnp.concatenate([action, eval_action])
+      with jax.named_scope("env_step"):
+        next_env_state = step_fn(state.env_state, action)
+      with jax.named_scope("buffer_write"):
+        state = write(state.replace(key=key), state.env_state, next_env_state, action)
 
       alive = acc["alive"]
       m = next_env_state.metrics
@@ -194,7 +199,8 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True) -> T
                  length=acc["length"] + alive,
                  alive=alive * (1.0 - next_env_state.done[num_envs:]))
 
-      learner, metrics = learn(state.learner, state.buffer, frozen, hp, key_updates)
+      with jax.named_scope("learn"):
+        learner, metrics = learn(state.learner, state.buffer, frozen, hp, key_updates)
       state = state.replace(learner=learner)
       sums = dict(critic_loss=sums["critic_loss"] + metrics["critic_loss"].sum(),
                   q=sums["q"] + metrics["q"].sum(),

@@ -1,0 +1,235 @@
+"""Where a traced program's device time goes, by the trainer's named scopes: a profile summary.
+
+Reads the ``perfetto_trace.json.gz`` that ``jax.profiler.trace(dir, create_perfetto_trace=True)``
+writes (``compile_probe.py --trace DIR`` makes one of a pretraining chunk) and, to name each
+kernel's scope, the compiled program's HLO text (``DIR/chunk.hlo.txt``): every kernel event
+carries its HLO instruction (``hlo_op``), and the instruction's ``op_name`` metadata holds the
+``jax.named_scope`` path (``learn/sample``, ``critic_grad``, ``env_step`` ...).
+
+  python experiments/trace_summary.py runs/trace            # prints the table, writes summary.json
+
+On a GPU the kernels are the events of the ``/device:GPU:N`` processes (one thread per stream);
+on the CPU (tests) they are the XLA thunks that carry an ``hlo_op``. Reported: the span from
+the first kernel's start to the last one's end, the time at least one kernel ran (busy) and the
+idle rest (launch gaps and waits), kernel counts, and per scope: kernels, time and share of the
+busy time, each also per iteration when ``--iterations`` is given. A kernel whose instruction
+names no scope (XLA's passes drop some op_name metadata) counts in the scope of the kernel that
+ran before it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import gzip
+import json
+import os
+import re
+import sys
+from collections import defaultdict
+
+# The named scopes of hyperjax.train / hyperjax.ddpg, innermost wins (a scope path lists outer
+# scopes first). "learn" holds whatever of the updates no inner scope names.
+SCOPES = ("act", "env_step", "buffer_write", "learn", "sample", "critic_grad", "critic_adam",
+          "actor_grad", "actor_adam", "polyak")
+CONTAINERS = ("while", "call", "conditional")   # CPU thunks that hold other thunks
+
+
+def find_trace(path: str) -> str:
+  """The newest perfetto trace under ``path`` (a file, or a ``jax.profiler.trace`` directory)."""
+  if os.path.isfile(path):
+    return path
+  found = sorted(glob.glob(os.path.join(path, "**", "perfetto_trace.json.gz"), recursive=True),
+                 key=os.path.getmtime)
+  if not found:
+    raise FileNotFoundError(f"no perfetto_trace.json.gz under {path}")
+  return found[-1]
+
+
+def op_names(hlo_text: str) -> dict[str, str]:
+  """``{instruction name: op_name metadata}`` of every instruction in an HLO module's text. A
+  fusion without an op_name of its own (XLA's passes drop some) gets the innermost scope path
+  found among the instructions of the computation it calls."""
+  names, calls, bodies = {}, {}, {}
+  computation = None
+  for line in hlo_text.splitlines():
+    head = re.match(r"\s*(?:ENTRY )?%([\w.\-]+) .*\{\s*$", line)
+    if head and " = " not in line:
+      computation = head.group(1)
+      continue
+    m = re.match(r"\s*(?:ROOT )?%([\w.\-]+) = ", line)
+    if not m:
+      continue
+    op = re.search(r'op_name="([^"]*)"', line)
+    if op:
+      names[m.group(1)] = op.group(1)
+      if computation:
+        bodies.setdefault(computation, []).append(op.group(1))
+    called = re.search(r"calls=%([\w.\-]+)", line)
+    if called:
+      calls[m.group(1)] = called.group(1)
+  for name, computation in calls.items():
+    if name not in names:
+      inner = [n for n in bodies.get(computation, []) if scope_of(n) != "other"]
+      if inner:
+        names[name] = max(inner, key=lambda n: SCOPES.index(scope_of(n)))
+  # The rest: the scope the instruction's Python stack frames imply (stack_frame_id metadata).
+  frames = _stack_scopes(hlo_text)
+  for m in re.finditer(r"%([\w.\-]+) = [^\n]*?metadata=\{stack_frame_id=(\d+)", hlo_text):
+    if m.group(1) not in names and int(m.group(2)) in frames:
+      names[m.group(1)] = frames[int(m.group(2))]
+  return names
+
+
+# Python functions (of hyperjax and of the env) -> the scope they run in, in order of precedence
+# along a stack: a loss function wins over the policy it calls, and so on.
+FRAME_SCOPES = (("critic_loss_fn", "critic_grad"), ("actor_loss_fn", "actor_grad"),
+                ("make_buffer.<locals>.sample", "sample"), ("incremental_update", "polyak"),
+                ("_sgd_step", "learn"), ("make_train.<locals>.write", "buffer_write"),
+                ("/envs/", "env_step"), ("/brax/", "env_step"), ("/mujoco/", "env_step"),
+                ("make_actor_policy.<locals>.apply", "act"))
+
+
+def _stack_scopes(hlo_text: str) -> dict[int, str]:
+  """``{stack frame id: scope}`` from the module's FileNames / FunctionNames / FileLocations /
+  StackFrames tables (a frame's ``parent_frame_id`` is its parent's id plus one; 0: none)."""
+  def table(name, pattern):
+    part = hlo_text.split("\n" + name + "\n", 1)
+    return re.findall(pattern, part[1].split("\n\n", 1)[0], re.M) if len(part) == 2 else []
+  files = dict(table("FileNames", r'^(\d+) "(.*)"$'))
+  funcs = dict(table("FunctionNames", r'^(\d+) "(.*)"$'))
+  locs = {i: (files.get(f, ""), funcs.get(g, "")) for i, f, g in
+          table("FileLocations", r"^(\d+) \{file_name_id=(\d+) function_name_id=(\d+)")}
+  frames = {int(i): (loc, int(parent) - 1) for i, loc, parent in
+            table("StackFrames", r"^(\d+) \{file_location_id=(\d+) parent_frame_id=(\d+)")}
+  scopes = {}
+  for frame in frames:
+    where, seen, i = [], set(), frame
+    while i in frames and i not in seen:
+      seen.add(i)
+      loc, i = frames[i]
+      where.append("/".join(locs.get(loc, ("", ""))))
+    text = "\n".join(where)
+    for needle, scope in FRAME_SCOPES:
+      if needle in text:
+        scopes[frame] = scope
+        break
+  return scopes
+
+
+def scope_of(op_name: str) -> str:
+  """The innermost of ``SCOPES`` in a scope path such as
+  ``jit(chunk)/while/body/learn/while/body/transpose(jvp(critic_grad))/dot_general``."""
+  found = "other"
+  for part in op_name.split("/"):
+    for word in re.findall(r"\w+", part):
+      if word in SCOPES:
+        found = word
+  return found
+
+
+def kernel_events(trace: dict) -> list[dict]:
+  """The kernel events: those of the ``/device:GPU`` processes, else the CPU's HLO thunks."""
+  procs = {e["pid"]: e["args"]["name"] for e in trace["traceEvents"]
+           if e.get("ph") == "M" and e.get("name") == "process_name"}
+  gpu = {pid for pid, name in procs.items() if name.startswith("/device:GPU")}
+  events = [e for e in trace["traceEvents"] if e.get("ph") == "X" and "dur" in e]
+  if gpu:
+    return [e for e in events if e["pid"] in gpu]
+  return [e for e in events if "hlo_op" in e.get("args", {})
+          and not e["name"].startswith("end: ")
+          and not e["args"]["hlo_op"].split(".")[0] in CONTAINERS]
+
+
+def busy_time(events: list[dict]) -> float:
+  """Microseconds during which at least one of ``events`` ran (the union of their intervals)."""
+  total, end = 0.0, float("-inf")
+  for start, stop in sorted((e["ts"], e["ts"] + e["dur"]) for e in events):
+    if start > end:
+      total += stop - start
+      end = stop
+    elif stop > end:
+      total += stop - end
+      end = stop
+  return total
+
+
+def summarize(trace_path: str, hlo_text: str = "", iterations: int = 0) -> dict:
+  trace = json.load(gzip.open(trace_path))
+  events = kernel_events(trace)
+  if not events:
+    raise ValueError(f"{trace_path}: no kernel events")
+  names = op_names(hlo_text)
+  start = min(e["ts"] for e in events)
+  span = max(e["ts"] + e["dur"] for e in events) - start
+  busy = busy_time(events)
+  per_scope = defaultdict(lambda: [0, 0.0])
+  per_op = defaultdict(lambda: [0, 0.0, ""])
+  memcpy, scope = 0, "other"
+  for e in sorted(events, key=lambda e: e["ts"]):
+    op = e.get("args", {}).get("hlo_op", "")
+    if "memcpy" in e["name"].lower():
+      memcpy += 1
+    # A kernel the HLO names no scope for (XLA's passes drop some metadata) is counted in the
+    # scope of the kernel before it: the program runs its scopes one after the other.
+    scope = scope_of(names[op]) if op in names and scope_of(names[op]) != "other" else scope
+    per_scope[scope][0] += 1
+    per_scope[scope][1] += e["dur"]
+    key = op or e["name"]
+    per_op[key][0] += 1
+    per_op[key][1] += e["dur"]
+    per_op[key][2] = scope
+  n = max(iterations, 1)
+  scopes = [dict(scope=s, kernels=c, us=round(t, 1), share=round(t / max(busy, 1e-9), 4),
+                 kernels_per_iter=round(c / n, 2), us_per_iter=round(t / n, 2))
+            for s, (c, t) in sorted(per_scope.items(), key=lambda kv: -kv[1][1])]
+  top = [dict(op=o, scope=s, count=c, us=round(t, 1), mean_us=round(t / c, 2))
+         for o, (c, t, s) in sorted(per_op.items(), key=lambda kv: -kv[1][1])[:20]]
+  return dict(trace=trace_path, iterations=iterations, kernels=len(events),
+              span_us=round(span, 1), busy_us=round(busy, 1),
+              idle_share=round(1 - busy / max(span, 1e-9), 4), memcpy_events=memcpy,
+              named=sum(1 for e in events if e.get("args", {}).get("hlo_op", "") in names),
+              scopes=scopes, top_ops=top)
+
+
+def table(s: dict) -> str:
+  n = max(s["iterations"], 1)
+  lines = [f"{s['kernels']} kernels in {s['span_us'] / 1e3:.1f} ms "
+           f"({s['span_us'] / n / 1e3:.3f} ms per iteration over {n}): busy "
+           f"{s['busy_us'] / 1e3:.1f} ms, idle {100 * s['idle_share']:.1f}%, "
+           f"{s['memcpy_events']} memcpy events, {s['named']} kernels named by the HLO",
+           "", "| scope | kernels / iter | us / iter | share of busy |", "|---|---:|---:|---:|"]
+  for r in s["scopes"]:
+    lines.append(f"| {r['scope']} | {r['kernels_per_iter']:.1f} | {r['us_per_iter']:.1f} | "
+                 f"{100 * r['share']:.1f}% |")
+  lines += ["", "| op | scope | count | total us | mean us |", "|---|---|---:|---:|---:|"]
+  for r in s["top_ops"]:
+    lines.append(f"| {r['op'][:60]} | {r['scope']} | {r['count']} | {r['us']:.0f} | "
+                 f"{r['mean_us']:.2f} |")
+  return "\n".join(lines)
+
+
+def main(argv=None):
+  p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+  p.add_argument("path", help="a perfetto_trace.json.gz or the directory jax.profiler.trace wrote")
+  p.add_argument("--hlo", default=None, help="the traced program's HLO text (default: PATH's "
+                 "chunk.hlo.txt, if there)")
+  p.add_argument("--iterations", type=int, default=0, help="iterations the trace covers")
+  args = p.parse_args(argv)
+  try:
+    trace = find_trace(args.path)
+    hlo_path = args.hlo or os.path.join(args.path, "chunk.hlo.txt")
+    hlo = open(hlo_path).read() if os.path.isfile(hlo_path) else ""
+    s = summarize(trace, hlo, args.iterations)
+  except (OSError, ValueError) as e:
+    raise SystemExit(f"trace_summary.py: {e}") from None
+  out = os.path.join(args.path if os.path.isdir(args.path) else os.path.dirname(trace),
+                     "summary.json")
+  with open(out, "w") as f:
+    json.dump(s, f, indent=2)
+  print(table(s))
+  return 0
+
+
+if __name__ == "__main__":
+  sys.exit(main())
