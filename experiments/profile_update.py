@@ -23,7 +23,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-# name -> (config overrides, static_delay[, jax.default_matmul_precision for the whole program])
+# name -> (config overrides, static_delay[, jax.default_matmul_precision for the whole program
+# [, presample]])
 VARIANTS = {
     "fast (cond schedule, as of 2026-12-13)": ({}, False),
     "fast (static schedule)": ({}, True),
@@ -37,10 +38,12 @@ VARIANTS = {
     "static, all matmuls full f32": ({}, True, "float32"),
     "static, critics 256x256": (dict(critic_hidden=(256, 256)), True),
     "static, 4 updates x batch 8192": (dict(updates_per_step=4, batch_size=8192), True),
+    "static, per-update sampling (before 2026-12-14)": ({}, True, None, False),
 }
 
 
-def time_learn(cfg, obs_size, action_size, static_delay, iters, repeats=3, precision=None):
+def time_learn(cfg, obs_size, action_size, static_delay, iters, repeats=3, precision=None,
+               presample=True):
   from hyperjax import networks
   from hyperjax.buffer import make_buffer
   from hyperjax.ddpg import make_actor_policy, make_update
@@ -49,7 +52,7 @@ def time_learn(cfg, obs_size, action_size, static_delay, iters, repeats=3, preci
   buffer = make_buffer(cfg.buffer_size, cfg.num_envs, obs_size, action_size, cfg.batch_size,
                        cfg.n_step)
   init_learner, update = make_update(cfg, policy)
-  learn = make_learn(cfg, policy, buffer, update, static_delay)
+  learn = make_learn(cfg, policy, buffer, update, static_delay, presample)
   hp = cfg.hparams()
   key = jax.random.PRNGKey(0)
   critic = networks.critic_init(key, obs_size, action_size, cfg.critic_hidden, cfg.layer_norm,
@@ -117,6 +120,8 @@ def main(argv=None):
   p.add_argument("--obs-size", type=int, default=27)
   p.add_argument("--action-size", type=int, default=8)
   p.add_argument("--tiny", action="store_true", help="CPU smoke version: small preset, 2 variants")
+  p.add_argument("--variants", default=None, metavar="SUBSTR,...",
+                 help="only the variants whose names contain one of these substrings")
   p.add_argument("--pick", default=None, metavar="JSON",
                  help="print the CLI flags of the fastest same-learning variant in JSON and exit")
   args = p.parse_args(argv)
@@ -132,16 +137,23 @@ def main(argv=None):
   os.makedirs(args.out, exist_ok=True)
   preset, iters = ("smoke", 3) if args.tiny else (args.preset, args.iters)
   names = list(VARIANTS)[:2] if args.tiny else list(VARIANTS)
+  if args.variants:
+    wanted = [w for w in args.variants.split(",") if w]
+    names = [n for n in VARIANTS if any(w in n for w in wanted)]
+    if not names:
+      raise SystemExit(f"profile_update.py: no variant matches --variants {args.variants!r}; "
+                       f"variants: {', '.join(VARIANTS)}")
   device = jax.devices()[0].device_kind
   print(f"profile_update on {device} (jax {jax.__version__}), preset {preset}, {iters} iterations")
   rows = []
   for name in names:
-    overrides, static, *precision = VARIANTS[name]
+    overrides, static, *rest = VARIANTS[name]
+    precision, presample = (list(rest) + [None, True][len(rest):])[:2]
     if args.tiny:
       overrides = {k: v for k, v in overrides.items() if k not in ("batch_size",)}
     cfg = make_config(preset, env="ant", **overrides)
-    r = time_learn(cfg, args.obs_size, args.action_size, static, iters,
-                   precision=precision[0] if precision else None)
+    r = time_learn(cfg, args.obs_size, args.action_size, static, iters, precision=precision,
+                   presample=presample)
     r.update(variant=name, batch_size=cfg.batch_size, updates_per_step=cfg.updates_per_step,
              critic_hidden=list(cfg.critic_hidden), critic_dtype=cfg.critic_dtype)
     rows.append(r)

@@ -60,7 +60,8 @@ def _tree_finite(tree) -> jax.Array:
   return jnp.all(jnp.stack(leaves)) if leaves else jnp.ones((), bool)
 
 
-def make_learn(cfg: Config, policy: Policy, buffer, update, static_delay: bool = True):
+def make_learn(cfg: Config, policy: Policy, buffer, update, static_delay: bool = True,
+               presample: bool = True):
   """``learn(learner, buffer_state, frozen, hp, key) -> (learner, metrics)``: the
   ``updates_per_step`` gradient updates of one iteration, each on its own sampled batch.
 
@@ -69,46 +70,58 @@ def make_learn(cfg: Config, policy: Policy, buffer, update, static_delay: bool =
   after the first of each group) instead of a ``lax.cond`` on the update counter: the same
   sequence of updates, with no device-side branch (on a GPU, each ``cond`` and each loop step
   waits for the host). Metrics are stacked over the updates.
+
+  ``presample``: the buffer does not change during an iteration's updates, so all of their
+  batches are drawn before the first, as one ``vmap`` of ``buffer.sample`` over the updates'
+  keys: the same batches bitwise as drawing each inside its update (``presample=False``), in
+  one set of gathers instead of one per update (on a GPU each gather is a kernel launch).
   """
   steps, delay = cfg.updates_per_step, cfg.policy_delay
   static = static_delay and policy.trainable and steps % delay == 0
 
-  def one_update(learner, buffer_state, frozen, hp, key, do_actor=None):
+  def draw(buffer_state, hp, key):
     key_sample, key_loss = jax.random.split(key)
     with jax.named_scope("sample"):   # named scopes: the profile's groups (trace_summary.py)
-      batch = buffer.sample(buffer_state, key_sample, hp.gamma)
-    return update(learner, frozen, batch, hp, key_loss, do_actor)
+      return buffer.sample(buffer_state, key_sample, hp.gamma), key_loss
 
   def learn(learner, buffer_state, frozen, hp, key):
     keys = jax.random.split(key, steps)
-    if not static:
-      return jax.lax.scan(lambda l, k: one_update(l, buffer_state, frozen, hp, k), learner, keys,
-                          unroll=min(cfg.update_unroll, steps))
+    # xs, one entry per update: (batch, loss key) drawn now, or the key to draw them from.
+    xs = jax.vmap(lambda k: draw(buffer_state, hp, k))(keys) if presample else keys
 
-    def group(learner, group_keys):
+    def one_update(learner, x, do_actor=None):
+      batch, key_loss = x if presample else draw(buffer_state, hp, x)
+      return update(learner, frozen, batch, hp, key_loss, do_actor)
+
+    if not static:
+      return jax.lax.scan(one_update, learner, xs, unroll=min(cfg.update_unroll, steps))
+
+    def group(learner, group_xs):
       out = []
       for j in range(delay):
-        learner, m = one_update(learner, buffer_state, frozen, hp, group_keys[j], j == 0)
+        learner, m = one_update(learner, jax.tree.map(lambda x: x[j], group_xs), j == 0)
         out.append(m)
-      return learner, jax.tree.map(lambda *xs: jnp.stack(xs), *out)
+      return learner, jax.tree.map(lambda *ms: jnp.stack(ms), *out)
 
-    learner, metrics = jax.lax.scan(group, learner, keys.reshape((steps // delay, delay) +
-                                                                 keys.shape[1:]),
+    grouped = jax.tree.map(lambda x: x.reshape((steps // delay, delay) + x.shape[1:]), xs)
+    learner, metrics = jax.lax.scan(group, learner, grouped,
                                     unroll=min(cfg.update_unroll, steps // delay))
     return learner, jax.tree.map(lambda x: x.reshape((steps,) + x.shape[2:]), metrics)
 
   return learn
 
 
-def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True) -> Trainer:
+def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
+               presample: bool = True) -> Trainer:
   """Closes over the static config, the (single, unbatched) env and the policy.
-  ``static_delay``: see ``make_learn`` (False keeps the ``lax.cond`` schedule; for benchmarks)."""
+  ``static_delay``, ``presample``: see ``make_learn`` (False keeps the ``lax.cond`` schedule /
+  the per-update sampling; for tests and benchmarks)."""
   num_envs, num_eval = cfg.num_envs, cfg.num_eval_envs
   obs_size, action_size = env.observation_size, env.action_size
   buffer = make_buffer(cfg.buffer_size, num_envs, obs_size, action_size, cfg.batch_size,
                        cfg.n_step)
   init_learner, update = make_update(cfg, policy)
-  learn = make_learn(cfg, policy, buffer, update, static_delay)
+  learn = make_learn(cfg, policy, buffer, update, static_delay, presample)
   reset_fn = jax.vmap(env.reset, in_axes=(0, None))
   step_fn = jax.vmap(env.step)
   stats_of = (lambda learner: learner.obs_stats) if cfg.obs_norm else (lambda learner: None)

@@ -249,6 +249,31 @@ def test_static_actor_schedule_matches_the_cond_schedule(unroll):
     assert float(metrics["chunks"]["actor_loss"][0]) != 0.0
 
 
+@pytest.mark.parametrize("static", [True, False])
+def test_presampled_batches_are_the_per_update_batches(static):
+  # All of an iteration's batches drawn before its updates (one vmapped sample) must give the
+  # updates exactly the batches they drew one at a time: same learner after the iteration.
+  from hyperjax.buffer import make_buffer
+  from hyperjax.ddpg import make_update
+  from hyperjax.train import make_learn
+  cfg, env, policy = _setup(steps=6_400, updates_per_step=4, policy_delay=2, n_step=3)
+  hp, key = cfg.hparams(), jax.random.PRNGKey(3)
+  trainer = make_train(cfg, env, policy)
+  state = jax.jit(trainer.warmup)(jax.jit(trainer.init)(key, hp, {}), hp, {})
+  buffer = make_buffer(cfg.buffer_size, cfg.num_envs, env.observation_size, env.action_size,
+                       cfg.batch_size, cfg.n_step)
+  _, update = make_update(cfg, policy)
+  out = {}
+  for presample in (True, False):
+    learn = make_learn(cfg, policy, buffer, update, static, presample)
+    out[presample] = jax.jit(learn)(state.learner, state.buffer, {}, hp, jax.random.PRNGKey(9))
+  chex.assert_trees_all_close(out[True], out[False], atol=1e-6, rtol=1e-6)
+  # The updates did move the learner (the comparison above is not between two no-ops).
+  moved = [not np.allclose(a, b) for a, b in zip(jax.tree.leaves(out[True][0].critic),
+                                                jax.tree.leaves(state.learner.critic))]
+  assert any(moved)
+
+
 def test_bf16_critics_are_close_to_float32_but_not_equal():
   from hyperjax import networks
   key = jax.random.PRNGKey(0)
