@@ -308,3 +308,55 @@ def test_xla_probe_tiny_one_row_per_setting_and_seed_count_and_failures_shown(tm
   # smoke: a chunk is 3,200 env steps per seed
   assert probes[1]["env_steps_per_s"] == pytest.approx(2 * 3200 / probes[1]["chunk_median_s"],
                                                        rel=0.01)
+
+
+def test_trace_summary_busy_time_scopes_and_hlo_names():
+  ts = _experiment_module("trace_summary")
+  # Busy time is the union of the intervals: [0, 15) and [20, 25).
+  events = [dict(ts=0.0, dur=10.0), dict(ts=5.0, dur=10.0), dict(ts=20.0, dur=5.0),
+            dict(ts=21.0, dur=1.0)]
+  assert ts.busy_time(events) == 20.0
+  assert ts.scope_of("jit(chunk)/while/body/learn/while/body/transpose(jvp(critic_grad))/dot") \
+      == "critic_grad"
+  assert ts.scope_of("jit(chunk)/while/body/act/tanh") == "act"
+  assert ts.scope_of("jit(chunk)/while/body/learn/add") == "learn"
+  assert ts.scope_of("jit(chunk)/while/body/dot_general") == "other"
+  hlo = """HloModule m
+
+%fused_computation.1 (p: f32[4]) -> f32[4] {
+  %p = f32[4]{0} parameter(0)
+  ROOT %tanh.1 = f32[4]{0} tanh(%p), metadata={op_name="jit(f)/learn/polyak/tanh"}
+}
+
+ENTRY %main (x: f32[4]) -> f32[4] {
+  %x = f32[4]{0} parameter(0)
+  %add.2 = f32[4]{0} add(%x, %x), metadata={op_name="jit(f)/env_step/add"}
+  ROOT %fusion.1 = f32[4]{0} fusion(%add.2), kind=kLoop, calls=%fused_computation.1, metadata={stack_frame_id=3}
+}
+"""
+  names = ts.op_names(hlo)
+  assert ts.scope_of(names["add.2"]) == "env_step"
+  # A fusion with no op_name of its own takes its called computation's scope.
+  assert ts.scope_of(names["fusion.1"]) == "polyak"
+
+
+def test_compile_probe_trace_sums_the_chunk_by_named_scope(tmp_path):
+  proc = _run("compile_probe.py", "--preset", "smoke", "--env", "point", "--chunks", "1",
+              "--trace", str(tmp_path / "trace"), timeout=240)
+  assert proc.returncode == 0, proc.stderr[-2000:]
+  summary = json.loads((tmp_path / "trace" / "summary.json").read_text())
+  assert summary["iterations"] == 100 and summary["kernels"] > 0
+  assert 0 < summary["busy_us"] <= summary["span_us"]
+  scopes = {r["scope"]: r for r in summary["scopes"]}
+  # The smoke preset's learner (2 updates per step) outweighs the point env's step on the CPU,
+  # and every scope of the update shows up.
+  for name in ("env_step", "sample", "critic_grad", "critic_adam", "actor_grad", "polyak"):
+    assert scopes[name]["kernels"] > 0, name
+  assert scopes["critic_grad"]["us"] > scopes["env_step"]["us"]
+  assert sum(r["us"] for r in summary["scopes"]) >= summary["busy_us"] * 0.99
+  assert "| scope | kernels / iter |" in proc.stderr
+  again = _run("trace_summary.py", str(tmp_path / "trace"), "--iterations", "100", timeout=120)
+  assert again.returncode == 0 and "| critic_grad |" in again.stdout
+  missing = _run("trace_summary.py", str(tmp_path / "nothing"), timeout=60)
+  assert missing.returncode != 0
+  assert missing.stderr.strip().splitlines()[-1].startswith("trace_summary.py: no perfetto_trace")
