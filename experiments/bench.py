@@ -227,6 +227,9 @@ def bench_brax(agent, threshold, time_cap, log, tiny=False):
   def progress(num_steps, metrics):
     ret = float(metrics.get("eval/episode_reward", np.nan))
     watch.curve.append((int(num_steps), ret, time.perf_counter() - t0))
+    # Each eval point as it comes: a run cut off before its end still shows its curve.
+    log(f"brax {agent} eval: {int(num_steps)} env steps, return {ret:.1f}, "
+        f"{watch.curve[-1][2]:.1f} s")
     if watch.reached is None and ret >= threshold:
       watch.reached = dict(env_steps=int(num_steps), wall_s=time.perf_counter() - t0,
                            eval_return=ret)
