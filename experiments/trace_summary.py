@@ -141,6 +141,19 @@ def kernel_events(trace: dict) -> list[dict]:
           and not e["args"]["hlo_op"].split(".")[0] in CONTAINERS]
 
 
+def _instruction(event: dict, names: dict) -> str:
+  """The HLO instruction a kernel event ran: its ``hlo_op``, unless that is a command buffer (a
+  CUDA graph of many kernels, XLA's default on GPUs), then the kernel's own name, which XLA
+  derives from the instruction's (``loop_add_fusion_3`` for ``loop_add_fusion.3``). Library
+  kernels (cuBLAS GEMMs) keep their own names."""
+  op = event.get("args", {}).get("hlo_op", "")
+  if op and not op.startswith("command_buffer"):
+    return op
+  name = event["name"]
+  dotted = re.sub(r"_(\d+)$", r".\1", name)
+  return dotted if dotted in names else name
+
+
 def busy_time(events: list[dict]) -> float:
   """Microseconds during which at least one of ``events`` ran (the union of their intervals)."""
   total, end = 0.0, float("-inf")
@@ -167,7 +180,7 @@ def summarize(trace_path: str, hlo_text: str = "", iterations: int = 0) -> dict:
   per_op = defaultdict(lambda: [0, 0.0, ""])
   memcpy, scope = 0, "other"
   for e in sorted(events, key=lambda e: e["ts"]):
-    op = e.get("args", {}).get("hlo_op", "")
+    op = _instruction(e, names)
     if "memcpy" in e["name"].lower():
       memcpy += 1
     # A kernel the HLO names no scope for (XLA's passes drop some metadata) is counted in the
@@ -175,7 +188,7 @@ def summarize(trace_path: str, hlo_text: str = "", iterations: int = 0) -> dict:
     scope = scope_of(names[op]) if op in names and scope_of(names[op]) != "other" else scope
     per_scope[scope][0] += 1
     per_scope[scope][1] += e["dur"]
-    key = op or e["name"]
+    key = op
     per_op[key][0] += 1
     per_op[key][1] += e["dur"]
     per_op[key][2] = scope
@@ -188,7 +201,7 @@ def summarize(trace_path: str, hlo_text: str = "", iterations: int = 0) -> dict:
   return dict(trace=trace_path, iterations=iterations, kernels=len(events),
               span_us=round(span, 1), busy_us=round(busy, 1),
               idle_share=round(1 - busy / max(span, 1e-9), 4), memcpy_events=memcpy,
-              named=sum(1 for e in events if e.get("args", {}).get("hlo_op", "") in names),
+              named=sum(1 for e in events if _instruction(e, names) in names),
               scopes=scopes, top_ops=top)
 
 

@@ -338,6 +338,13 @@ ENTRY %main (x: f32[4]) -> f32[4] {
   assert ts.scope_of(names["add.2"]) == "env_step"
   # A fusion with no op_name of its own takes its called computation's scope.
   assert ts.scope_of(names["fusion.1"]) == "polyak"
+  # Kernels inside a command buffer (a CUDA graph) are named by their kernel: fusion_1 is
+  # fusion.1; a library kernel keeps its name; outside command buffers hlo_op names it.
+  graphed = dict(name="fusion_1", args=dict(hlo_op="command_buffer_7"))
+  assert ts._instruction(graphed, names) == "fusion.1"
+  gemm = dict(name="sm90_xmma_gemm_f32f32", args=dict(hlo_op="command_buffer_7"))
+  assert ts._instruction(gemm, names) == "sm90_xmma_gemm_f32f32"
+  assert ts._instruction(dict(name="k", args=dict(hlo_op="add.2")), names) == "add.2"
 
 
 def test_compile_probe_trace_sums_the_chunk_by_named_scope(tmp_path):
