@@ -39,6 +39,7 @@ VARIANTS = {
     "static, critics 256x256": (dict(critic_hidden=(256, 256)), True),
     "static, 4 updates x batch 8192": (dict(updates_per_step=4, batch_size=8192), True),
     "static, per-update sampling (before 2026-12-14)": ({}, True, None, False),
+    "static, flat optimizer": (dict(flat_optimizer=True), True),
 }
 
 
@@ -92,7 +93,7 @@ def time_learn(cfg, obs_size, action_size, static_delay, iters, repeats=3, preci
 
 # Variants that change speed only, not what is learned per update (same batch, updates, widths).
 SAME_LEARNING = ("fast (static schedule)", "static, unroll 4", "static, bf16 critics",
-                 "static, bf16, unroll 4")
+                 "static, bf16, unroll 4", "static, flat optimizer")
 
 
 def pick_flags(path: str, margin: float = 0.9) -> str:
@@ -109,6 +110,8 @@ def pick_flags(path: str, margin: float = 0.9) -> str:
     flags.append(f"--critic-dtype {best['critic_dtype']}")
   if "unroll" in best["variant"]:
     flags.append("--update-unroll 4")
+  if "flat optimizer" in best["variant"]:
+    flags.append("--flat-optimizer true")
   return " ".join(flags)
 
 

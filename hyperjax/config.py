@@ -67,6 +67,9 @@ class Config:
                              "(mixed precision: bf16 products, f32 accumulation and params)")
   update_unroll: int = _field(1, "unroll factor of the scan over one iteration's gradient "
                               "updates (fewer device loop steps, longer compile)")
+  flat_optimizer: bool = _field(False, "Adam and the targets' Polyak averaging on each network's "
+                                "parameters as one flat vector (a few kernels per network "
+                                "instead of one per parameter array; the same arithmetic)")
   # Traced hyperparameters (may be vmapped over).
   actor_lr: float = _field(3e-4, "Adam learning rate of the actor (LLP or HLP)", True)
   critic_lr: float = _field(3e-4, "Adam learning rate of the critics", True)

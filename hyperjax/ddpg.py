@@ -28,6 +28,7 @@ import jax
 import jax.numpy as jnp
 import optax
 from flax import struct
+from jax.flatten_util import ravel_pytree
 
 from hyperjax import networks
 from hyperjax.buffer import Batch
@@ -138,23 +139,40 @@ def make_losses(cfg, policy: Policy):
   return critic_loss_fn, actor_loss_fn
 
 
-def _sgd_step(tx, params, opt_state, grads, lr):
+def _sgd_step(tx, params, opt_state, grads, lr, flat=False):
+  """One Adam step; ``flat``: on the parameters raveled into one vector (``opt_state`` is then
+  the flat vector's): elementwise, so the same arithmetic in a few kernels instead of one per
+  parameter array (on a GPU each is a launch of a tiny kernel)."""
+  if flat:
+    p, unravel = ravel_pytree(params)
+    updates, opt_state = tx.update(ravel_pytree(grads)[0], opt_state, p)
+    return unravel(p - lr * updates), opt_state
   updates, opt_state = tx.update(grads, opt_state, params)
   params = jax.tree.map(lambda p, u: p - lr * u, params, updates)
   return params, opt_state
+
+
+def _polyak(new, old, tau, flat=False):
+  """``optax.incremental_update``: ``tau * new + (1 - tau) * old``; ``flat`` as in ``_sgd_step``."""
+  if not flat:
+    return optax.incremental_update(new, old, tau)
+  flat_old, unravel = ravel_pytree(old)
+  return unravel(optax.incremental_update(ravel_pytree(new)[0], flat_old, tau))
 
 
 def make_update(cfg, policy: Policy):
   """One twin-critic DDPG update: critics every call; actor and targets every policy_delay."""
   critic_loss_fn, actor_loss_fn = make_losses(cfg, policy)
   tx = make_optimizer(cfg.max_grad_norm)
+  flat = cfg.flat_optimizer
+  opt_init = (lambda params: tx.init(ravel_pytree(params)[0])) if flat else tx.init
 
   def init_learner(key, frozen, critic_params) -> LearnerState:
     params = policy.init(key, frozen)
     return LearnerState(
         policy=params, policy_target=jax.tree.map(jnp.array, params),
         critic=critic_params, critic_target=jax.tree.map(jnp.array, critic_params),
-        policy_opt=tx.init(params), critic_opt=tx.init(critic_params),
+        policy_opt=opt_init(params), critic_opt=opt_init(critic_params),
         obs_stats=policy.init_obs_stats(frozen), updates=jnp.zeros((), jnp.int32))
 
   def update(learner: LearnerState, frozen, batch: Batch, hp, key, do_actor=None):
@@ -165,7 +183,8 @@ def make_update(cfg, policy: Policy):
       (_, critic_metrics), grads = jax.value_and_grad(critic_loss_fn, has_aux=True)(
           learner.critic, learner, frozen, batch, hp, key)
     with jax.named_scope("critic_adam"):
-      critic, critic_opt = _sgd_step(tx, learner.critic, learner.critic_opt, grads, hp.critic_lr)
+      critic, critic_opt = _sgd_step(tx, learner.critic, learner.critic_opt, grads, hp.critic_lr,
+                                     flat)
     learner = learner.replace(critic=critic, critic_opt=critic_opt, updates=learner.updates + 1)
 
     def actor_step(learner):
@@ -173,12 +192,12 @@ def make_update(cfg, policy: Policy):
         (loss, _), grads = jax.value_and_grad(actor_loss_fn, has_aux=True)(
             learner.policy, learner, frozen, batch)
       with jax.named_scope("actor_adam"):
-        params, opt = _sgd_step(tx, learner.policy, learner.policy_opt, grads, hp.actor_lr)
+        params, opt = _sgd_step(tx, learner.policy, learner.policy_opt, grads, hp.actor_lr, flat)
       with jax.named_scope("polyak"):
         learner = learner.replace(
             policy=params, policy_opt=opt,
-            policy_target=optax.incremental_update(params, learner.policy_target, hp.tau),
-            critic_target=optax.incremental_update(learner.critic, learner.critic_target, hp.tau))
+            policy_target=_polyak(params, learner.policy_target, hp.tau, flat),
+            critic_target=_polyak(learner.critic, learner.critic_target, hp.tau, flat))
       return learner, loss, jnp.ones(())
 
     def skip(learner):
@@ -191,8 +210,8 @@ def make_update(cfg, policy: Policy):
       learner, actor_loss, actor_count = (actor_step if do_actor else skip)(learner)
     else:
       learner, actor_loss, actor_count = skip(learner)
-      learner = learner.replace(critic_target=optax.incremental_update(
-          learner.critic, learner.critic_target, hp.tau))
+      learner = learner.replace(critic_target=_polyak(learner.critic, learner.critic_target,
+                                                      hp.tau, flat))
     metrics = dict(critic_metrics, actor_loss=actor_loss, actor_updates=actor_count)
     return learner, metrics
 

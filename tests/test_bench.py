@@ -176,6 +176,7 @@ def test_pick_flags_takes_the_fastest_same_learning_variant_only_past_the_margin
   assert pick({base: 10.0, unroll: 5.0, bf16_unroll: 6.0}) == "--update-unroll 4"
   assert pick({base: 10.0, unroll: 9.5}) == ""          # within the 10% margin
   assert pick({unroll: 1.0}) == ""                       # no baseline to compare with
+  assert pick({base: 10.0, "static, flat optimizer": 8.0}) == "--flat-optimizer true"
 
 
 def test_brax_caps_per_agent_and_their_errors():

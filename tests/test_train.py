@@ -274,6 +274,24 @@ def test_presampled_batches_are_the_per_update_batches(static):
   assert any(moved)
 
 
+def test_flat_optimizer_is_the_per_array_optimizer():
+  # Adam and Polyak averaging on each network's raveled parameters: elementwise, so the same
+  # run as per parameter array, up to float rounding; its optimizer state is one vector.
+  cfg, env, policy = _setup(steps=6_400, max_grad_norm=1.0)
+  flat_cfg = make_config("smoke", env="point", steps=6_400, max_grad_norm=1.0,
+                         flat_optimizer=True)
+  hp, key = cfg.hparams(), jax.random.PRNGKey(4)
+  tree = jax.jit(make_train(cfg, env, policy).train)(key, hp, {})
+  flat = jax.jit(make_train(flat_cfg, env, policy).train)(key, hp, {})
+  for part in ("policy", "critic", "policy_target", "critic_target"):
+    chex.assert_trees_all_close(getattr(flat[0].learner, part), getattr(tree[0].learner, part),
+                                atol=ATOL)
+  mu = flat[0].learner.critic_opt[1].mu   # (clip state, Adam state): one raveled vector
+  assert mu.ndim == 1 and mu.size == sum(x.size for x in jax.tree.leaves(tree[0].learner.critic))
+  np.testing.assert_allclose(flat[1]["final"]["eval_return"], tree[1]["final"]["eval_return"],
+                             rtol=RTOL)
+
+
 def test_bf16_critics_are_close_to_float32_but_not_equal():
   from hyperjax import networks
   key = jax.random.PRNGKey(0)
