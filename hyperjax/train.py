@@ -68,8 +68,8 @@ def make_learn(cfg: Config, policy: Policy, buffer, update, static_delay: bool =
   With ``static_delay`` and ``updates_per_step`` a multiple of ``policy_delay`` the actor's turns
   are fixed in the program (a scan over groups of ``policy_delay`` updates, the actor stepping
   after the first of each group) instead of a ``lax.cond`` on the update counter: the same
-  sequence of updates, with no device-side branch (on a GPU, each ``cond`` and each loop step
-  waits for the host). Metrics are stacked over the updates.
+  sequence of updates, with no device-side branch (on a GPU a ``cond``'s predicate goes to the
+  host). Metrics are stacked over the updates.
 
   ``presample``: the buffer does not change during an iteration's updates, so all of their
   batches are drawn before the first, as one ``vmap`` of ``buffer.sample`` over the updates'
