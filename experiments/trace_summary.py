@@ -7,6 +7,7 @@ carries its HLO instruction (``hlo_op``), and the instruction's ``op_name`` meta
 ``jax.named_scope`` path (``learn/sample``, ``critic_grad``, ``env_step`` ...).
 
   python experiments/trace_summary.py runs/trace            # prints the table, writes summary.json
+  python experiments/trace_summary.py runs/trace --hlo-only # kernels per loop body, from the HLO
 
 On a GPU the kernels are the events of the ``/device:GPU:N`` processes (one thread per stream);
 on the CPU (tests) they are the XLA thunks that carry an ``hlo_op``. Reported: the span from
@@ -154,6 +155,74 @@ def _instruction(event: dict, names: dict) -> str:
   return dotted if dotted in names else name
 
 
+# HLO instructions that launch nothing: views, tuples, constants and control flow.
+NOT_KERNELS = ("parameter", "get-tuple-element", "tuple", "bitcast", "constant", "while",
+               "conditional", "call", "after-all", "partition-id", "replica-id")
+
+
+def _computations(hlo_text: str) -> dict[str, list[str]]:
+  """``{computation name: its instruction lines}`` of an HLO module's text."""
+  comps, current = {}, None
+  for line in hlo_text.splitlines():
+    head = re.match(r"^(?:ENTRY )?%([\w.\-]+) .*\{\s*$", line)
+    if head and " = " not in line.split("{")[0]:
+      current = head.group(1)
+      comps[current] = []
+    elif line.startswith("}"):
+      current = None
+    elif current:
+      comps[current].append(line)
+  return comps
+
+
+def hlo_kernels(hlo_text: str) -> list[dict]:
+  """Kernels each loop body of a compiled module launches per trip, by named scope, counted in
+  its HLO (no trace needed): every instruction of a body but views, tuples, constants and control
+  flow is one kernel (a fusion, a library call, a copy); an instruction without scope metadata
+  counts with the one before it. Rows: the entry computation and every ``while`` body, with the
+  loop's trip count where XLA knows it (``known_trip_count``)."""
+  comps, names = _computations(hlo_text), op_names(hlo_text)
+  loops = {}   # body -> (loop instruction, trip count)
+  entry = next((m.group(1) for m in re.finditer(r"^ENTRY %([\w.\-]+) ", hlo_text, re.M)), None)
+  for lines in comps.values():
+    for line in lines:
+      m = re.search(r"%([\w.\-]+) = .* while\(.*body=%([\w.\-]+)", line)
+      if m:
+        trips = re.search(r'"known_trip_count":\{"n":"(\d+)"\}', line)
+        loops[m.group(2)] = (m.group(1), int(trips.group(1)) if trips else None)
+  rows = []
+  for comp in ([entry] if entry else []) + list(loops):
+    per_scope, kinds, scope = defaultdict(int), defaultdict(int), "other"
+    for line in comps.get(comp, []):
+      m = re.match(r"\s*(?:ROOT )?%([\w.\-]+) = (?:\([^=]*\)|\S+) ([\w\-]+)\(", line)
+      if not m or m.group(2) in NOT_KERNELS or m.group(2).endswith("-done"):
+        continue   # an async pair (fusion-start / fusion-done) is one kernel
+      op = m.group(2)
+      if op == "custom-call":
+        op = "custom-call " + re.search(r'custom_call_target="([^"]+)"', line).group(1)
+      elif op == "fusion":
+        op = "fusion " + re.search(r"kind=(\w+)", line).group(1)
+      kinds[op] += 1
+      found = scope_of(names.get(m.group(1), ""))
+      scope = found if found != "other" else scope
+      per_scope[scope] += 1
+    loop, trips = loops.get(comp, (None, 1))
+    rows.append(dict(computation=comp, loop=loop, trips=trips, kernels=sum(kinds.values()),
+                     scopes=dict(sorted(per_scope.items(), key=lambda kv: -kv[1])),
+                     kinds=dict(sorted(kinds.items(), key=lambda kv: -kv[1]))))
+  return rows
+
+
+def hlo_table(rows: list[dict]) -> str:
+  lines = ["| computation | loop | trips | kernels per trip | by scope | by kind |",
+           "|---|---|---:|---:|---|---|"]
+  for r in rows:
+    fmt = lambda d: ", ".join(f"{k} {v}" for k, v in d.items())
+    lines.append(f"| {r['computation']} | {r['loop'] or 'entry'} | {r['trips'] or '?'} | "
+                 f"{r['kernels']} | {fmt(r['scopes'])} | {fmt(r['kinds'])} |")
+  return "\n".join(lines)
+
+
 def busy_time(events: list[dict]) -> float:
   """Microseconds during which at least one of ``events`` ran (the union of their intervals)."""
   total, end = 0.0, float("-inf")
@@ -228,7 +297,24 @@ def main(argv=None):
   p.add_argument("--hlo", default=None, help="the traced program's HLO text (default: PATH's "
                  "chunk.hlo.txt, if there)")
   p.add_argument("--iterations", type=int, default=0, help="iterations the trace covers")
+  p.add_argument("--hlo-only", action="store_true",
+                 help="PATH is an HLO text (or a directory with chunk.hlo.txt[.gz]): count the "
+                      "kernels of each loop body by scope, no trace needed")
   args = p.parse_args(argv)
+  if args.hlo_only:
+    try:
+      path = args.path
+      if os.path.isdir(path):
+        path = next((os.path.join(path, n) for n in ("chunk.hlo.txt", "chunk.hlo.txt.gz")
+                     if os.path.isfile(os.path.join(path, n))), os.path.join(path, "chunk.hlo.txt"))
+      text = (gzip.open(path, "rt") if path.endswith(".gz") else open(path)).read()
+      rows = hlo_kernels(text)
+    except (OSError, ValueError) as e:
+      raise SystemExit(f"trace_summary.py: {e}") from None
+    if not rows:
+      raise SystemExit(f"trace_summary.py: {path}: no HLO computations")
+    print(hlo_table(rows))
+    return 0
   try:
     trace = find_trace(args.path)
     hlo_path = args.hlo or os.path.join(args.path, "chunk.hlo.txt")

@@ -348,6 +348,49 @@ ENTRY %main (x: f32[4]) -> f32[4] {
   assert ts._instruction(dict(name="k", args=dict(hlo_op="add.2")), names) == "add.2"
 
 
+def test_trace_summary_counts_kernels_per_loop_body_from_the_hlo(tmp_path):
+  ts = _experiment_module("trace_summary")
+  hlo = """HloModule m
+
+%body.1 (p: (s32[], f32[4])) -> (s32[], f32[4]) {
+  %p = (s32[], f32[4]{0}) parameter(0)
+  %i = s32[] get-tuple-element(%p), index=0
+  %x = f32[4]{0} get-tuple-element(%p), index=1
+  %one = s32[] constant(1)
+  %next = s32[] add(%i, %one), metadata={op_name="jit(f)/while/body/add"}
+  %g = f32[4]{0} multiply(%x, %x), metadata={op_name="jit(f)/while/body/critic_grad/mul"}
+  %g2 = f32[4]{0} negate(%g)
+  %a = f32[4]{0} add(%g2, %x), metadata={op_name="jit(f)/while/body/critic_adam/add"}
+  ROOT %t = (s32[], f32[4]{0}) tuple(%next, %a)
+}
+
+%cond.1 (p: (s32[], f32[4])) -> pred[] {
+  %p = (s32[], f32[4]{0}) parameter(0)
+  %i = s32[] get-tuple-element(%p), index=0
+  %n = s32[] constant(8)
+  ROOT %lt = pred[] compare(%i, %n), direction=LT
+}
+
+ENTRY %main (x: f32[4]) -> f32[4] {
+  %x = f32[4]{0} parameter(0)
+  %zero = s32[] constant(0)
+  %init = (s32[], f32[4]{0}) tuple(%zero, %x)
+  %w = (s32[], f32[4]{0}) while(%init), condition=%cond.1, body=%body.1, backend_config={"known_trip_count":{"n":"8"}}
+  ROOT %out = f32[4]{0} get-tuple-element(%w), index=1
+}
+"""
+  rows = {r["computation"]: r for r in ts.hlo_kernels(hlo)}
+  assert rows["main"]["kernels"] == 0 and rows["main"]["loop"] is None
+  body = rows["body.1"]
+  assert (body["loop"], body["trips"], body["kernels"]) == ("w", 8, 4)
+  # negate has no metadata: counted with the instruction before it (critic_grad).
+  assert body["scopes"] == {"critic_grad": 2, "other": 1, "critic_adam": 1}
+  (tmp_path / "chunk.hlo.txt").write_text(hlo)
+  proc = _run("trace_summary.py", str(tmp_path), "--hlo-only", timeout=60)
+  assert proc.returncode == 0, proc.stderr
+  assert "| body.1 | w | 8 | 4 |" in proc.stdout
+
+
 def test_compile_probe_trace_sums_the_chunk_by_named_scope(tmp_path):
   proc = _run("compile_probe.py", "--preset", "smoke", "--env", "point", "--chunks", "1",
               "--trace", str(tmp_path / "trace"), timeout=240)
