@@ -31,6 +31,9 @@ import jax
 import numpy as np
 
 
+MAX_TRACE_ITERS = 200   # ~3,000 kernels an iteration on a GPU: 200 make a ~600k-event trace
+
+
 def main(argv=None):
   from hyperjax import cli
   p = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
@@ -56,6 +59,11 @@ def main(argv=None):
     cfg = make_config(args.preset, **overrides)
   except ValueError as e:
     raise SystemExit(f"compile_probe.py: {e}") from None
+  if args.trace and cfg.iters_per_chunk > MAX_TRACE_ITERS:
+    raise SystemExit(
+        f"compile_probe.py: --trace profiles one chunk, and this one has {cfg.iters_per_chunk} "
+        f"iterations (at most {MAX_TRACE_ITERS}: a trace holds every kernel of every iteration); "
+        f"shorten it, e.g. --episode-length 100 --eval-every {100 * cfg.num_envs}")
   env = build_env(cfg)
   policy = make_actor_policy(env.observation_size, env.action_size, cfg.actor_hidden,
                              cfg.layer_norm)

@@ -408,6 +408,11 @@ def test_compile_probe_trace_sums_the_chunk_by_named_scope(tmp_path):
   assert "| scope | kernels / iter |" in proc.stderr
   again = _run("trace_summary.py", str(tmp_path / "trace"), "--iterations", "100", timeout=120)
   assert again.returncode == 0 and "| critic_grad |" in again.stdout
+  long_chunk = _run("compile_probe.py", "--preset", "smoke", "--env", "point", "--eval-every",
+                    "32000", "--trace", str(tmp_path / "t2"), timeout=120)
+  assert long_chunk.returncode != 0 and not (tmp_path / "t2").exists()
+  assert long_chunk.stderr.strip().splitlines()[-1].startswith(
+      "compile_probe.py: --trace profiles one chunk, and this one has 1000 iterations")
   missing = _run("trace_summary.py", str(tmp_path / "nothing"), timeout=60)
   assert missing.returncode != 0
   assert missing.stderr.strip().splitlines()[-1].startswith("trace_summary.py: no perfetto_trace")
