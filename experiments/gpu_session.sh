@@ -64,8 +64,14 @@ case "$STAGE" in
     transfer hlp,finetune runs/tr-goal "${GOAL_TIMEOUT:-575}" ;;
   3)
     [ "${ZEROSHOT:-1}" = 1 ] && transfer zeroshot runs/tr-zeroshot 120
-    timeout $((${PPO_CAP:-300} + ${SAC_CAP:-150} + 120)) python experiments/bench.py $BENCH --parts "${BRAX:-brax}" \
-      --brax-caps "ppo:${PPO_CAP:-300},sac:${SAC_CAP:-150}" --ours-run "${OURS_RUN:-runs/pre}" --out "$OUT/bench" 2>&1 \
+    # The caps (and the time limit) of the trainers that run only: BRAX=ppo needs no SAC_CAP.
+    case "${BRAX:-brax}" in
+      ppo) CAPS="ppo:${PPO_CAP:-300}"; LIMIT=${PPO_CAP:-300} ;;
+      sac) CAPS="sac:${SAC_CAP:-150}"; LIMIT=${SAC_CAP:-150} ;;
+      *) CAPS="ppo:${PPO_CAP:-300},sac:${SAC_CAP:-150}"; LIMIT=$((${PPO_CAP:-300} + ${SAC_CAP:-150})) ;;
+    esac
+    timeout $((${LIMIT%.*} + 120)) python experiments/bench.py $BENCH --parts "${BRAX:-brax}" \
+      --brax-caps "$CAPS" --ours-run "${OURS_RUN:-runs/pre}" --out "$OUT/bench" 2>&1 \
       | tee "$OUT/bench.log" ;;
   *) echo "unknown stage $STAGE (expected 1, 2 or 3)" >&2; exit 2 ;;
 esac
