@@ -285,6 +285,32 @@ def test_gpu_tune_tiny_runs_variants_then_combines_the_ones_above_the_reference(
   assert bad.returncode == 2 and bad.stderr.strip() == "unknown variant Q-nope"
 
 
+def test_gpu_session_stage_3_runs_only_the_brax_trainer_asked_for(tmp_path):
+  """experiments/gpu_session.sh 3 at CPU scale with BRAX=ppo: Brax's PPO alone, with no SAC cap
+  to give (a cap of 0 for the one not run used to fail the whole call), next to ours taken from
+  a finished run directory (the eighth GPU session's 6,000 run, as the GPU calls carry it)."""
+  work, run = tmp_path / "work", tmp_path / "z-run"
+  work.mkdir()
+  run.mkdir()
+  for name in ("hyperjax", "experiments"):
+    os.symlink(os.path.join(REPO, name), work / name)
+  docs = os.path.join(REPO, "docs", "gpu-2026-12-13-s8")
+  (run / "config.json").write_text(open(os.path.join(docs, "config-Z-c51-g99.json")).read())
+  (run / "metrics.csv").write_text(open(os.path.join(docs, "metrics-Z-c51-g99.csv")).read())
+  env = dict(os.environ, JAX_PLATFORMS="cpu", PYTHONWARNINGS="ignore", TINY="1", ZEROSHOT="0",
+             BRAX="ppo", PPO_CAP="20", SAC_CAP="0", OURS_RUN=str(run), OUT=str(tmp_path / "out"),
+             PATH=os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", ""))
+  proc = subprocess.run(["bash", os.path.join("experiments", "gpu_session.sh"), "3"], cwd=work,
+                        env=env, capture_output=True, text=True, timeout=300)
+  assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+  results = json.loads((tmp_path / "out" / "bench" / "bench.json").read_text())
+  assert "brax_ppo" in results and "brax_sac" not in results
+  assert results["brax_ppo"]["curve"], "PPO's eval points"
+  assert "brax ppo eval: 0 env steps" in proc.stdout
+  # Ours from the run directory: its first eval at or above the tiny threshold (100).
+  assert results["ours"]["reached"]["env_steps"] == 4300800
+
+
 def test_xla_probe_tiny_one_row_per_setting_and_seed_count_and_failures_shown(tmp_path):
   """experiments/xla_probe.sh at CPU scale: a fresh process per XLA_FLAGS setting (a setting
   XLA rejects becomes a "failed" row, not a crash), then the extra seed counts with the first."""
