@@ -84,14 +84,14 @@ def main(argv=None):
   timed = times[1:] or times
   if args.trace:
     os.makedirs(args.trace, exist_ok=True)
+    hlo = c["chunk"].as_text()
     with open(os.path.join(args.trace, "chunk.hlo.txt"), "w") as f:
-      f.write(c["chunk"].as_text())
+      f.write(hlo)
     with jax.profiler.trace(args.trace, create_perfetto_trace=True):
       state, metrics = c["chunk"](state, programs.hparams, {})
       jax.block_until_ready(metrics)
     import trace_summary
-    summary = trace_summary.summarize(trace_summary.find_trace(args.trace),
-                                      open(os.path.join(args.trace, "chunk.hlo.txt")).read(),
+    summary = trace_summary.summarize(trace_summary.find_trace(args.trace), hlo,
                                       cfg.iters_per_chunk)
     with open(os.path.join(args.trace, "summary.json"), "w") as f:
       json.dump(summary, f, indent=2)

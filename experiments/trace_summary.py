@@ -49,26 +49,22 @@ def find_trace(path: str) -> str:
 
 def op_names(hlo_text: str) -> dict[str, str]:
   """``{instruction name: op_name metadata}`` of every instruction in an HLO module's text. A
-  fusion without an op_name of its own (XLA's passes drop some) gets the innermost scope path
-  found among the instructions of the computation it calls."""
+  fusion without an op_name of its own (XLA's passes drop some) gets the most specific scope
+  found among the instructions of the computation it calls (the latest in ``SCOPES``, which
+  lists inner scopes after the outer ones)."""
   names, calls, bodies = {}, {}, {}
-  computation = None
-  for line in hlo_text.splitlines():
-    head = re.match(r"\s*(?:ENTRY )?%([\w.\-]+) .*\{\s*$", line)
-    if head and " = " not in line:
-      computation = head.group(1)
-      continue
-    m = re.match(r"\s*(?:ROOT )?%([\w.\-]+) = ", line)
-    if not m:
-      continue
-    op = re.search(r'op_name="([^"]*)"', line)
-    if op:
-      names[m.group(1)] = op.group(1)
-      if computation:
+  for computation, lines in _computations(hlo_text).items():
+    for line in lines:
+      m = re.match(r"\s*(?:ROOT )?%([\w.\-]+) = ", line)
+      if not m:
+        continue
+      op = re.search(r'op_name="([^"]*)"', line)
+      if op:
+        names[m.group(1)] = op.group(1)
         bodies.setdefault(computation, []).append(op.group(1))
-    called = re.search(r"calls=%([\w.\-]+)", line)
-    if called:
-      calls[m.group(1)] = called.group(1)
+      called = re.search(r"calls=%([\w.\-]+)", line)
+      if called:
+        calls[m.group(1)] = called.group(1)
   for name, computation in calls.items():
     if name not in names:
       inner = [n for n in bodies.get(computation, []) if scope_of(n) != "other"]
