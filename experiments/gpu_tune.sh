@@ -18,6 +18,8 @@
 #   M atoms51:    --critic-atoms 51: half the atoms over the same support
 #   N envs8192-b4096: --num-envs 8192 --batch-size 4096: twice the data per iteration and the
 #                 same replay ratio, at twice the batch
+#   P flat:       --flat-optimizer true: Adam and Polyak on each network's raveled parameters
+#                 (the same arithmetic in fewer kernels)
 # The seventh session's I (16 x 2048) is the base now, and its L (I with gamma 0.99) is H.
 # COMBINE=1 then runs Z-combo: the flags of the variants that ended above REF (default: A-base's
 # final return on this machine if it ran here, else 6353, the base's at 240 s on an H200 in the
@@ -49,6 +51,7 @@ declare -A FLAGS=(
   [K-b1024x32]="--updates-per-step 32 --batch-size $((BATCH / 16))"
   [M-atoms51]="--critic-atoms 51"
   [N-envs8192-b4096]="--num-envs $BIG --eval-every $EVERY --batch-size $((BATCH / 4))"
+  [P-flat]="--flat-optimizer true"
 )
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader 2>/dev/null || true
 VARIANTS=${VARIANTS:-A-base C-envs8192}
