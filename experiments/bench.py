@@ -193,8 +193,9 @@ def _brax_jax_compat():
         lambda *a: jnp.stack([jnp.asarray(v) for v in a]), *xs)
 
 
-def bench_brax(agent, threshold, time_cap, log, tiny=False):
+def bench_brax(agent, threshold, time_cap, log, tiny=False, steps=None):
   """Brax's own PPO or SAC on our source-task env: time and steps to the threshold.
+  ``steps``: its env-step budget instead of the published one (``brax_budget``).
   ``tiny``: a few steps on the point task (CPU tests)."""
   _brax_jax_compat()
   from hyperjax.envs.ant import AntTask
@@ -207,6 +208,8 @@ def bench_brax(agent, threshold, time_cap, log, tiny=False):
     params = dict(BRAX_SAC_ANT)
   if tiny:
     params.update(num_timesteps=2048, num_evals=2, episode_length=20, num_envs=8, batch_size=8)
+  params = brax_budget(params, steps)
+  if tiny:
     if agent == "ppo":
       params.update(num_minibatches=2, unroll_length=2)
     else:
@@ -415,20 +418,32 @@ def parse_parts(text: str) -> list:
   return out
 
 
-def parse_caps(text: str, default: float) -> dict:
-  """``"ppo:300,sac:150"`` -> {"ppo": 300.0, "sac": 150.0}; agents not named get ``default``."""
-  caps = {"ppo": float(default), "sac": float(default)}
+def parse_caps(text: str, default, flag: str = "--brax-caps", unit: str = "SECONDS",
+               kind=float) -> dict:
+  """``"ppo:300,sac:150"`` -> {"ppo": 300.0, "sac": 150.0}; agents not named get ``default``.
+  ``kind=int`` (``--brax-steps``): whole numbers only."""
+  caps = {"ppo": default, "sac": default}
   for item in filter(None, (t.strip() for t in text.split(","))):
     agent, sep, value = item.partition(":")
     try:
-      seconds = float(value)
+      number = kind(value)
     except ValueError:
-      seconds = float("nan")
-    if not sep or agent not in caps or not seconds > 0:
-      raise SystemExit(f"bench.py: --brax-caps wants AGENT:SECONDS with AGENT ppo or sac and "
-                       f"SECONDS > 0, got {item!r}")
-    caps[agent] = seconds
+      number = float("nan")
+    if not sep or agent not in caps or not number > 0:
+      raise SystemExit(f"bench.py: {flag} wants AGENT:{unit} with AGENT ppo or sac and "
+                       f"{unit} > 0, got {item!r}")
+    caps[agent] = number
   return caps
+
+
+def brax_budget(params: dict, steps) -> dict:
+  """``params`` with ``num_timesteps=steps`` (None: unchanged) and ``num_evals`` scaled with it,
+  so that evaluations stay as far apart in env steps as in the published setting (the time to
+  the threshold is read at evaluations)."""
+  if steps is None:
+    return dict(params)
+  evals = max(2, round(params["num_evals"] * steps / params["num_timesteps"]))
+  return dict(params, num_timesteps=int(steps), num_evals=evals)
 
 
 def main(argv=None):
@@ -443,6 +458,9 @@ def main(argv=None):
   p.add_argument("--brax-caps", default="", metavar="AGENT:S,...",
                  help="per-agent time caps of the brax part, e.g. ppo:300,sac:150 (default: "
                       "--time-cap for both)")
+  p.add_argument("--brax-steps", default="", metavar="AGENT:N,...",
+                 help="per-agent env-step budgets instead of the published ones (50M for PPO, "
+                      "10M for SAC), e.g. ppo:300000000; evaluations stay as far apart")
   p.add_argument("--preset", default="fast")
   p.add_argument("--ours-run", default=None, metavar="RUN_DIR",
                  help="take our time-to-threshold from this finished pretrain run (instead of "
@@ -477,7 +495,8 @@ def main(argv=None):
       update_benchmarks_md(table, md_path)
     print(table)
     return 0
-  caps = parse_caps(args.brax_caps, args.time_cap)   # a bad cap fails before anything runs
+  caps = parse_caps(args.brax_caps, float(args.time_cap))   # bad caps fail before anything runs
+  budgets = parse_caps(args.brax_steps, None, "--brax-steps", "STEPS", int)
   parts = parse_parts(args.parts)
   from hyperjax.cli import use_default_xla_flags
   use_default_xla_flags()   # the CLI's compiler flags, for every trainer here (before JAX starts)
@@ -512,7 +531,8 @@ def main(argv=None):
     save()
   for agent in ("ppo", "sac"):
     if agent in parts:
-      results[f"brax_{agent}"] = bench_brax(agent, threshold, caps[agent], log, tiny=args.tiny)
+      results[f"brax_{agent}"] = bench_brax(agent, threshold, caps[agent], log, tiny=args.tiny,
+                                             steps=budgets[agent])
       save()
   if "seeds" in parts:
     def save_seed_rows(rows):

@@ -71,7 +71,7 @@ case "$STAGE" in
       *) CAPS="ppo:${PPO_CAP:-300},sac:${SAC_CAP:-150}"; LIMIT=$((${PPO_CAP:-300} + ${SAC_CAP:-150})) ;;
     esac
     timeout $((${LIMIT%.*} + 120)) python experiments/bench.py $BENCH --parts "${BRAX:-brax}" \
-      --brax-caps "$CAPS" --ours-run "${OURS_RUN:-runs/pre}" --out "$OUT/bench" 2>&1 \
+      --brax-caps "$CAPS" ${BRAX_STEPS:+--brax-steps "$BRAX_STEPS"} --ours-run "${OURS_RUN:-runs/pre}" --out "$OUT/bench" 2>&1 \
       | tee "$OUT/bench.log" ;;
   *) echo "unknown stage $STAGE (expected 1, 2 or 3)" >&2; exit 2 ;;
 esac
