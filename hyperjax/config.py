@@ -259,14 +259,17 @@ PRESETS = {
     # and 73.9M env steps on an H200, where the scalar gamma-0.97 preset ended at 3,287, scalar
     # 0.99 at 3,822 and C51 with 0.97 at 5,189 after ~240 s, 1 seed each ("Eighth GPU session").
     # Its budget, 122.88M env steps (30 chunks; was 40.96M), is ~330 s at that run's 365k env
-    # steps/s: room past the 73.9M at which it reached 6,000.
+    # steps/s: room past the 73.9M at which it reached 6,000. The flat optimizer (Adam and the
+    # Polyak averaging on raveled parameters: the same arithmetic in fewer kernels) since the
+    # tenth session: the learner 4.7% faster side by side on an H100 (8.34 -> 7.95 ms per
+    # iteration), and its first run, seed 1, passed 6,000 at 279.0 s ("Tenth GPU session").
     "fast": dict(steps=122_880_000, num_envs=4096, num_eval_envs=16, episode_length=1000,
                  eval_every=4_096_000, warmup_steps=204_800, buffer_size=8_388_608,
                  batch_size=2048, updates_per_step=16, policy_delay=2, n_step=3,
                  obs_norm=True, layer_norm=True, actor_hidden=(256, 256),
                  critic_hidden=(512, 512), critic_atoms=101, critic_v_min=-1000.0,
                  critic_v_max=1000.0, gamma=0.99, tau=0.05, expl_noise=0.4,
-                 expl_noise_min=0.05, actor_lr=3e-4, critic_lr=3e-4),
+                 expl_noise_min=0.05, actor_lr=3e-4, critic_lr=3e-4, flat_optimizer=True),
 }
 
 

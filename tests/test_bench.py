@@ -189,6 +189,22 @@ def test_brax_caps_per_agent_and_their_errors():
       bench.parse_caps(bad, 600)
 
 
+def test_brax_steps_scale_the_number_of_evals_with_the_budget():
+  """--brax-steps: a budget beyond the published one keeps evaluations as far apart in env steps
+  (PPO: 10 over 50M, every 5M; six times the budget, 60)."""
+  bench = _experiment_module("bench")
+  steps = bench.parse_caps("ppo:300000000", None, "--brax-steps", "STEPS", int)
+  assert steps == {"ppo": 300_000_000, "sac": None}
+  ppo = bench.brax_budget(bench.BRAX_PPO_ANT, steps["ppo"])
+  assert (ppo["num_timesteps"], ppo["num_evals"]) == (300_000_000, 60)
+  assert bench.brax_budget(bench.BRAX_SAC_ANT, None) == bench.BRAX_SAC_ANT
+  assert bench.brax_budget(bench.BRAX_SAC_ANT, 1_000_000)["num_evals"] == 2   # 20 * 0.1, >= 2
+  assert bench.BRAX_PPO_ANT["num_timesteps"] == 50_000_000   # the published setting, untouched
+  for bad in ("ppo:3e8", "ppo:0", "sac", "td3:100"):
+    with pytest.raises(SystemExit, match="--brax-steps wants AGENT:STEPS"):
+      bench.parse_caps(bad, None, "--brax-steps", "STEPS", int)
+
+
 def test_bench_parts_expand_brax_and_reject_unknown_ones(tmp_path):
   bench = _experiment_module("bench")
   assert bench.parse_parts("train,brax,seeds") == ["train", "ppo", "sac", "seeds"]
@@ -299,6 +315,7 @@ def test_gpu_session_stage_3_runs_only_the_brax_trainer_asked_for(tmp_path):
   (run / "metrics.csv").write_text(open(os.path.join(docs, "metrics-Z-c51-g99.csv")).read())
   env = dict(os.environ, JAX_PLATFORMS="cpu", PYTHONWARNINGS="ignore", TINY="1", ZEROSHOT="0",
              BRAX="ppo", PPO_CAP="20", SAC_CAP="0", OURS_RUN=str(run), OUT=str(tmp_path / "out"),
+             BRAX_STEPS="ppo:4096",
              PATH=os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", ""))
   proc = subprocess.run(["bash", os.path.join("experiments", "gpu_session.sh"), "3"], cwd=work,
                         env=env, capture_output=True, text=True, timeout=300)
@@ -306,6 +323,9 @@ def test_gpu_session_stage_3_runs_only_the_brax_trainer_asked_for(tmp_path):
   results = json.loads((tmp_path / "out" / "bench" / "bench.json").read_text())
   assert "brax_ppo" in results and "brax_sac" not in results
   assert results["brax_ppo"]["curve"], "PPO's eval points"
+  # BRAX_STEPS reaches bench.py: twice the tiny budget (2048), twice the evaluations (2).
+  params = results["brax_ppo"]["params"]
+  assert (params["num_timesteps"], params["num_evals"]) == (4096, 4)
   assert "brax ppo eval: 0 env steps" in proc.stdout
   # Ours from the run directory: its first eval at or above the tiny threshold (100).
   assert results["ours"]["reached"]["env_steps"] == 4300800
