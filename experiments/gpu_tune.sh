@@ -20,6 +20,8 @@
 #                 same replay ratio, at twice the batch
 #   P flat:       --flat-optimizer true: Adam and Polyak on each network's raveled parameters
 #                 (the same arithmetic in fewer kernels)
+#   Q delay:      --env-overlap delay: the updates sample the buffer from before the env step
+#   R stream:     --env-overlap stream: Q, with the env step on a second GPU stream
 # The seventh session's I (16 x 2048) is the base now, and its L (I with gamma 0.99) is H.
 # COMBINE=1 then runs Z-combo: the flags of the variants that ended above REF (default: A-base's
 # final return on this machine if it ran here, else 6353, the base's at 240 s on an H200 in the
@@ -52,6 +54,8 @@ declare -A FLAGS=(
   [M-atoms51]="--critic-atoms 51"
   [N-envs8192-b4096]="--num-envs $BIG --eval-every $EVERY --batch-size $((BATCH / 4))"
   [P-flat]="--flat-optimizer true"
+  [Q-delay]="--env-overlap delay"
+  [R-stream]="--env-overlap stream"
 )
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader 2>/dev/null || true
 VARIANTS=${VARIANTS:-A-base C-envs8192}

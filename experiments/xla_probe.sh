@@ -7,6 +7,9 @@
 #             conditionals, which is where the learner's gradient updates run).
 #   SEEDS:    seed counts under vmap, run with the first setting (default "1"; e.g. "1 8 16").
 #   PROBE:    compile_probe.py's arguments (default "--preset fast").
+#   VARIANTS: more runs with the first setting, one per line: extra compile_probe.py arguments
+#             (config overrides), optionally followed by "|" and extra XLA flags, e.g.
+#             "--env-overlap stream | --xla_gpu_enable_latency_hiding_scheduler=true".
 # TINY=1: the point task's smoke preset on the CPU, to check the script.
 set -u
 export PYTHONWARNINGS=ignore PYTHONUNBUFFERED=1
@@ -20,9 +23,10 @@ $TRITON --xla_gpu_enable_command_buffer=+WHILE,+CONDITIONAL
 $TRITON --xla_gpu_enable_command_buffer=+WHILE,+CONDITIONAL --xla_gpu_graph_min_graph_size=1"}
 SEEDS=${SEEDS:-1}
 LOG="$OUT/xla_probe.jsonl"; : > "$LOG"
-probe() {   # FLAGS SEEDS
-  XLA_FLAGS="$1" timeout "${PROBE_TIMEOUT:-240}" python "$HERE/compile_probe.py" $PROBE \
-    --seeds "$2" 2>&1 | grep -v cuda_timer | tail -1 | tee -a "$LOG"
+probe() {   # FLAGS SEEDS [EXTRA ARGS]
+  local flags=$1 seeds=$2; shift 2
+  XLA_FLAGS="$flags" timeout "${PROBE_TIMEOUT:-240}" python "$HERE/compile_probe.py" $PROBE \
+    --seeds "$seeds" "$@" 2>&1 | grep -v cuda_timer | tail -1 | tee -a "$LOG"
 }
 first=""
 while IFS= read -r flags; do
@@ -33,6 +37,12 @@ done <<< "$SETTINGS"
 for n in $SEEDS; do
   [ "$n" = 1 ] || probe "$first" "$n"
 done
+while IFS= read -r line; do
+  [ -n "$line" ] || continue
+  args=${line%%|*}; extra=""
+  case "$line" in *"|"*) extra=${line#*|} ;; esac
+  probe "$first $extra" 1 $args
+done <<< "${VARIANTS:-}"
 python - "$LOG" <<'PY' | tee "$OUT/xla_probe.md"
 import json, sys
 rows = []
@@ -42,12 +52,13 @@ for line in open(sys.argv[1]):
   except ValueError:
     rows.append(dict(error=line.strip()[:120]))
 base = next((r for r in rows if r.get("seeds") == 1 and "chunk_median_s" in r), None)
-print("| XLA_FLAGS | seeds | compile s | chunk s | env steps/s (all seeds) | chunk vs first |")
-print("|---|---:|---:|---:|---:|---:|")
+print("| XLA_FLAGS | options | seeds | compile s | chunk s | env steps/s (all seeds) | chunk vs first |")
+print("|---|---|---:|---:|---:|---:|---:|")
 for r in rows:
   if "error" in r:
-    print(f"| failed: {r['error']} | | | | | |"); continue
+    print(f"| failed: {r['error']} | | | | | | |"); continue
   ratio = r["chunk_median_s"] / base["chunk_median_s"] if base else float("nan")
-  print(f"| `{r['xla_flags']}` | {r['seeds']} | {r['compile_s']:.1f} | {r['chunk_median_s']:.2f} | "
-        f"{r['env_steps_per_s']:,} | {ratio:.2f}x |")
+  options = " ".join(f"{k}={v}" for k, v in sorted(r.get("overrides", {}).items())) or "-"
+  print(f"| `{r['xla_flags'].strip()}` | {options} | {r['seeds']} | {r['compile_s']:.1f} | "
+        f"{r['chunk_median_s']:.2f} | {r['env_steps_per_s']:,} | {ratio:.2f}x |")
 PY

@@ -18,6 +18,7 @@ from hyperjax.modulation import MODULATIONS
 
 METHODS = ("hlp", "finetune", "scratch", "zeroshot", "mixture")
 PAPER_METHODS = ("hlp", "finetune", "scratch", "zeroshot")   # what --method all runs
+ENV_OVERLAPS = ("off", "delay", "stream")
 
 
 def _field(default, doc: str, traced: bool = False):
@@ -70,6 +71,10 @@ class Config:
   flat_optimizer: bool = _field(False, "Adam and the targets' Polyak averaging on each network's "
                                 "parameters as one flat vector (a few kernels per network "
                                 "instead of one per parameter array; the same arithmetic)")
+  env_overlap: str = _field("off", "experimental: off; delay (an iteration's gradient updates "
+                            "sample the buffer as it was before that iteration's env step, so "
+                            "the two are independent); stream (delay, with the env step put on a "
+                            "second GPU stream, to run beside the updates)")
   # Traced hyperparameters (may be vmapped over).
   actor_lr: float = _field(3e-4, "Adam learning rate of the actor (LLP or HLP)", True)
   critic_lr: float = _field(3e-4, "Adam learning rate of the critics", True)
@@ -182,6 +187,9 @@ class Config:
     if self.num_chunks < 1:
       raise ValueError(f"steps={self.steps} is too few for one evaluation chunk after warm-up: "
                        f"need more than the warm-up's {self.warmup_iters * self.num_envs}")
+    if self.env_overlap not in ENV_OVERLAPS:
+      raise ValueError(f"unknown env_overlap {self.env_overlap!r}: expected one of "
+                       f"{', '.join(ENV_OVERLAPS)}")
     if self.critic_dtype not in ("float32", "bfloat16"):
       raise ValueError(f"unknown critic_dtype {self.critic_dtype!r}: expected float32 or bfloat16")
     if self.critic_atoms < 0 or self.critic_atoms == 1:

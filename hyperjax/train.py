@@ -134,19 +134,35 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
     learner = init_learner(key_policy, frozen, critic)
     return TrainState(learner, buffer.init(), env_state, key, jnp.zeros((), jnp.int32))
 
-  def write(state: TrainState, env_state, next_env_state, action) -> TrainState:
-    transition = dict(
+  def with_stats(learner, env_state):
+    """The observation statistics updated with the training envs' observations before a step."""
+    if cfg.obs_norm:
+      return learner.replace(obs_stats=update_stats(learner.obs_stats, env_state.obs[:num_envs]))
+    return learner
+
+  def add(buffer_state, env_state, next_env_state, action):
+    return buffer.add(buffer_state, dict(
         obs=env_state.obs[:num_envs], action=action[:num_envs],
         reward=next_env_state.reward[:num_envs],
         next_obs=next_env_state.info["final_obs"][:num_envs],
         terminated=next_env_state.info["terminated"][:num_envs],
-        done=next_env_state.done[:num_envs])
-    learner = state.learner
-    if cfg.obs_norm:
-      learner = learner.replace(obs_stats=update_stats(learner.obs_stats,
-                                                       env_state.obs[:num_envs]))
-    return state.replace(learner=learner, buffer=buffer.add(state.buffer, transition),
+        done=next_env_state.done[:num_envs]))
+
+  def write(state: TrainState, env_state, next_env_state, action) -> TrainState:
+    return state.replace(learner=with_stats(state.learner, env_state),
+                         buffer=add(state.buffer, env_state, next_env_state, action),
                          env_state=next_env_state, iteration=state.iteration + 1)
+
+  if cfg.env_overlap == "stream":
+    from jax.experimental.compute_on import compute_on
+    step_jit = jax.jit(step_fn)
+
+    def overlapped_step(env_state, action):
+      """The env step as a call XLA puts on GPU stream 1 (``compute_on``; ignored off a GPU)."""
+      with compute_on("gpu_stream:1"):
+        return step_jit(env_state, action)
+  else:
+    overlapped_step = step_fn
 
   def warmup(state: TrainState, hp: HParams, frozen) -> TrainState:
     """``warmup_iters`` steps of uniform random actions: fills the buffer and the obs statistics."""
@@ -199,10 +215,27 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
         action = jnp.clip(action + std * jax.random.normal(key_noise, action.shape), -1.0, 1.0)
         eval_action = policy.apply(snapshot, frozen, obs[num_envs:], snapshot_stats)
         action = jnp.concatenate([action, eval_action])
-      with jax.named_scope("env_step"):
-        next_env_state = step_fn(state.env_state, action)
-      with jax.named_scope("buffer_write"):
-        state = write(state.replace(key=key), state.env_state, next_env_state, action)
+      if cfg.env_overlap == "off":
+        with jax.named_scope("env_step"):
+          next_env_state = step_fn(state.env_state, action)
+        with jax.named_scope("buffer_write"):
+          state = write(state.replace(key=key), state.env_state, next_env_state, action)
+        with jax.named_scope("learn"):
+          learner, metrics = learn(state.learner, state.buffer, frozen, hp, key_updates)
+      else:
+        # The updates sample the buffer as it was before this step, so nothing they do waits
+        # for the env step (with "stream" the two may run side by side on a GPU); this step's
+        # transitions are written after both and sampled from the next iteration on. The
+        # observation statistics are updated first, exactly as in "off".
+        learner = with_stats(state.learner, state.env_state)
+        with jax.named_scope("env_step"):
+          next_env_state = overlapped_step(state.env_state, action)
+        with jax.named_scope("learn"):
+          learner, metrics = learn(learner, state.buffer, frozen, hp, key_updates)
+        with jax.named_scope("buffer_write"):
+          state = state.replace(key=key, buffer=add(state.buffer, state.env_state,
+                                                    next_env_state, action),
+                                env_state=next_env_state, iteration=state.iteration + 1)
 
       alive = acc["alive"]
       m = next_env_state.metrics
@@ -212,8 +245,6 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
                  length=acc["length"] + alive,
                  alive=alive * (1.0 - next_env_state.done[num_envs:]))
 
-      with jax.named_scope("learn"):
-        learner, metrics = learn(state.learner, state.buffer, frozen, hp, key_updates)
       state = state.replace(learner=learner)
       sums = dict(critic_loss=sums["critic_loss"] + metrics["critic_loss"].sum(),
                   q=sums["q"] + metrics["q"].sum(),

@@ -333,25 +333,30 @@ def test_gpu_session_stage_3_runs_only_the_brax_trainer_asked_for(tmp_path):
 
 def test_xla_probe_tiny_one_row_per_setting_and_seed_count_and_failures_shown(tmp_path):
   """experiments/xla_probe.sh at CPU scale: a fresh process per XLA_FLAGS setting (a setting
-  XLA rejects becomes a "failed" row, not a crash), then the extra seed counts with the first."""
+  XLA rejects becomes a "failed" row, not a crash), then the extra seed counts with the first,
+  then the VARIANTS (config overrides, with extra XLA flags after "|")."""
   env = dict(os.environ, JAX_PLATFORMS="cpu", PYTHONWARNINGS="ignore", TINY="1",
              OUT=str(tmp_path / "out"), SEEDS="1 2",
              PROBE="--preset smoke --env point --chunks 1",
              SETTINGS="--xla_gpu_graph_min_graph_size=1\n--xla_no_such_flag=1",
+             VARIANTS="--env-overlap stream | --xla_cpu_use_thunk_runtime=true",
              PATH=os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", ""))
   proc = subprocess.run(["bash", os.path.join(REPO, "experiments", "xla_probe.sh")],
                         cwd=tmp_path, env=env, capture_output=True, text=True, timeout=400)
   assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
   rows = [r.split("|")[1:-1] for r in
           (tmp_path / "out" / "xla_probe.md").read_text().splitlines()[2:]]
-  assert len(rows) == 3, rows
-  assert rows[0][0].strip() == "`--xla_gpu_graph_min_graph_size=1`" and rows[0][1].strip() == "1"
-  assert rows[0][5].strip() == "1.00x"
+  assert len(rows) == 4, rows
+  assert rows[0][0].strip() == "`--xla_gpu_graph_min_graph_size=1`" and rows[0][1].strip() == "env=point"
+  assert rows[0][2].strip() == "1" and rows[0][6].strip() == "1.00x"
   assert rows[1][0].strip().startswith("failed:") and "xla_no_such_flag" in rows[1][0]
-  assert rows[2][0].strip() == "`--xla_gpu_graph_min_graph_size=1`" and rows[2][1].strip() == "2"
+  assert rows[2][0].strip() == "`--xla_gpu_graph_min_graph_size=1`" and rows[2][2].strip() == "2"
+  assert rows[3][0].strip() == ("`--xla_gpu_graph_min_graph_size=1  "
+                                "--xla_cpu_use_thunk_runtime=true`")
+  assert rows[3][1].strip() == "env=point env_overlap=stream" and rows[3][2].strip() == "1"
   probes = [json.loads(line) for line in (tmp_path / "out" / "xla_probe.jsonl").read_text()
             .splitlines() if line.startswith("{")]
-  assert [p["seeds"] for p in probes] == [1, 2]
+  assert [p["seeds"] for p in probes] == [1, 2, 1]
   # smoke: a chunk is 3,200 env steps per seed
   assert probes[1]["env_steps_per_s"] == pytest.approx(2 * 3200 / probes[1]["chunk_median_s"],
                                                        rel=0.01)

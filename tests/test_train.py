@@ -320,3 +320,72 @@ def test_sweep_script_ranks_grid_points(tmp_path):
   finals = [float(line.split("|")[4].split("±")[0]) for line in table[2:]]
   assert finals == sorted(finals, reverse=True)
   assert sweep.main(["--grid", "nope=1"]) == 2
+
+
+def _first_iteration_reference(cfg, env, policy, state, hp):
+  """What one iteration's updates give when they sample ``state.buffer`` as it was before the
+  iteration's env step (env_overlap delay/stream): ``make_learn`` on the old buffer, with the
+  observation statistics updated from the step's observations first."""
+  from hyperjax.buffer import make_buffer
+  from hyperjax.ddpg import make_update
+  from hyperjax.normalize import update_stats
+  from hyperjax.train import make_learn
+  buffer = make_buffer(cfg.buffer_size, cfg.num_envs, env.observation_size, env.action_size,
+                       cfg.batch_size, cfg.n_step)
+  _, update = make_update(cfg, policy)
+  learn = make_learn(cfg, policy, buffer, update)
+  learner = state.learner.replace(obs_stats=update_stats(
+      state.learner.obs_stats, state.env_state.obs[:cfg.num_envs]))
+  key_updates = jax.random.split(state.key, 3)[2]   # the chunk's first iteration's split
+  return jax.jit(learn)(learner, state.buffer, {}, hp, key_updates)[0]
+
+
+def test_env_overlap_updates_sample_the_buffer_from_before_the_step():
+  """env_overlap delay: an iteration's updates do not see that iteration's transitions (so they
+  need not wait for its env step); off: they do. One-iteration chunks (1-step episodes) make
+  the first iteration's learner observable."""
+  n = make_config("smoke", env="point").num_envs
+  small = dict(steps=80 * n, episode_length=1, eval_every=n, warmup_steps=20 * n)
+  learners = {}
+  for mode in ("off", "delay"):
+    cfg, env, policy = _setup(env_overlap=mode, **small)
+    assert cfg.iters_per_chunk == 1
+    trainer, hp = make_train(cfg, env, policy), cfg.hparams()
+    state = jax.jit(trainer.warmup)(jax.jit(trainer.init)(jax.random.PRNGKey(3), hp, {}), hp, {})
+    after, _ = jax.jit(trainer.chunk)(state, hp, {})
+    reference = _first_iteration_reference(cfg, env, policy, state, hp)
+    learners[mode] = (after.learner, reference)
+    # Either way the step's transitions are in the buffer afterwards (one row of all envs).
+    assert int(after.buffer.count) == int(state.buffer.count) + 1
+  after, reference = learners["delay"]
+  chex.assert_trees_all_equal(after.critic, reference.critic)
+  chex.assert_trees_all_equal(after.policy, reference.policy)
+  after, reference = learners["off"]
+  assert not all(np.array_equal(a, b) for a, b in
+                 zip(jax.tree.leaves(after.critic), jax.tree.leaves(reference.critic)))
+
+
+def test_env_overlap_stream_is_delay_with_the_env_step_on_a_second_stream():
+  """stream: the same numbers as delay (the annotation only says where the step runs; off a GPU
+  XLA ignores it), and its program carries the stream annotation where delay's does not."""
+  outs, texts = {}, {}
+  for mode in ("delay", "stream"):
+    cfg, env, policy = _setup(steps=6_400, env_overlap=mode)
+    trainer, hp, key = make_train(cfg, env, policy), cfg.hparams(), jax.random.PRNGKey(5)
+    train = jax.jit(trainer.train)
+    outs[mode] = train(key, hp, {})
+    texts[mode] = train.lower(key, hp, {}).as_text()
+  chex.assert_trees_all_equal(outs["stream"][0].learner, outs["delay"][0].learner)
+  np.testing.assert_array_equal(outs["stream"][1]["chunks"]["eval_return"],
+                                outs["delay"][1]["chunks"]["eval_return"])
+  assert '_xla_stream_annotation = "1"' in texts["stream"]
+  assert "_xla_stream_annotation" not in texts["delay"]
+
+
+def test_env_overlap_learns_point_source_task():
+  cfg, env, policy = _setup(steps=44_800, env_overlap="delay")
+  state, metrics = jax.jit(make_train(cfg, env, policy).train)(jax.random.PRNGKey(0),
+                                                              cfg.hparams(), {})
+  returns = np.asarray(metrics["chunks"]["eval_return"])
+  final = float(metrics["final"]["eval_return"])
+  assert returns[0] < 200 and final > 300, (returns, final)
