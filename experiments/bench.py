@@ -6,8 +6,9 @@
 3. Brax's own PPO and SAC on the same env and threshold, with their published Ant settings.
 4. Seed scaling under vmap (1, 4, 16 seeds): wall-clock and ratio to one seed.
 5. Compile time and peak GPU memory.
-Writes ``bench.json`` and a Markdown table (``bench.md``) to --out; ``--tiny`` is the CPU version
-the tests run (no timing is asserted there).
+Writes ``bench.json``, a Markdown table (``bench.md``: time to threshold, and each trainer's eval
+return at equal wall-clock) and, when trainers ran, ``bench.png`` (eval return against wall-clock)
+to --out; ``--tiny`` is the CPU version the tests run (no timing is asserted there).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from __future__ import annotations
 import argparse
 import datetime
 import json
+import math
 import os
 import sys
 import time
@@ -329,6 +331,62 @@ def bench_determinism(preset, log, env_name="ant", steps=None):
   return out
 
 
+def return_at(curve, t):
+  """The eval return last known at wall second ``t`` (a curve is (env steps, return, wall s)
+  in order); None before its first eval."""
+  known = [c[1] for c in curve if c[2] <= t]
+  return known[-1] if known else None
+
+
+WALL_CLOCK_STEPS = (1, 2, 5, 10, 15, 20, 30, 60, 120, 300, 600, 1800, 3600)
+
+
+def wall_clock_times(curves):
+  """The table's columns: every ``step`` seconds until the last eval of any curve is covered,
+  ``step`` the first of ``WALL_CLOCK_STEPS`` that needs at most 8 columns."""
+  horizon = max((c[-1][2] for c in curves if c), default=0.0)
+  if horizon <= 0:
+    return []
+  step = next((s for s in WALL_CLOCK_STEPS if horizon / s <= 8), math.ceil(horizon / 8))
+  return [float(step * k) for k in range(1, math.ceil(horizon / step) + 1)]
+
+
+def _wall_clock_cell(curve, t, step):
+  """'-' before the first eval; 'ended' once the run ended before the previous column."""
+  if curve and t - step >= curve[-1][2]:
+    return "ended"
+  value = return_at(curve, t)
+  return "-" if value is None else f"{value:.0f}"
+
+
+def _trainer_rows(results):
+  return [results[k] for k in ("ours", "brax_ppo", "brax_sac") if k in results]
+
+
+def write_figure(results, path):
+  """Eval return against wall-clock seconds (compile included) of every trainer benched, with the
+  threshold: the comparison at equal time when not all reach it. Returns the path."""
+  from hyperjax.figures import _pyplot
+  plt = _pyplot()
+  fig, ax = plt.subplots(figsize=(6.4, 4.0))
+  for r in _trainer_rows(results):
+    if r["curve"]:
+      ax.plot([c[2] for c in r["curve"]], [c[1] for c in r["curve"]], marker=".", label=r["trainer"])
+  threshold = next((r["threshold"] for r in _trainer_rows(results)), None)
+  if threshold is not None:
+    ax.axhline(threshold, color="gray", linestyle="--", linewidth=1, label=f"{threshold:g}")
+  info = results["info"]
+  ax.set_xlabel("wall-clock s (compilation included)")
+  ax.set_ylabel("mean eval return")
+  ax.set_title(f"{info['device']}, {info['date']}", fontsize=10)
+  ax.grid(alpha=0.3)
+  ax.legend(fontsize=8, loc="lower right")
+  fig.tight_layout()
+  fig.savefig(path, dpi=120)
+  plt.close(fig)
+  return path
+
+
 def write_markdown(results, path):
   info = results["info"]
   lines = [f"Card: {info['device']}; jax {info['jax']}; {info['date']}; command: `{info['command']}`", ""]
@@ -348,6 +406,15 @@ def write_markdown(results, path):
                    f"{best:.0f} |" if reached else
                    f"| {r['trainer']} | not reached in {r['wall_s']:.0f} s | - | {best:.0f} |")
     lines.append("")
+    times = wall_clock_times([r["curve"] for r in tt])
+    if times:   # the same runs at equal wall-clock: what each had reached by then
+      lines += ["| eval return known at (wall s, compile incl.) | "
+                + " | ".join(f"{t:g}" for t in times) + " |",
+                "|---|" + "---:|" * len(times)]
+      for r in tt:
+        lines.append(f"| {r['trainer']} | "
+                     + " | ".join(_wall_clock_cell(r["curve"], t, times[0]) for t in times) + " |")
+      lines.append("")
   if "seeds" in results:
     lines += ["| seeds | s per chunk | ratio to 1 seed | compile (s) | chunk program memory (GiB) "
               "| of it replay buffers (GiB) | process peak so far (GiB) |",
@@ -473,7 +540,7 @@ def main(argv=None):
                       "default: the repository's BENCHMARKS.md, off with --tiny)")
   p.add_argument("--from-json", default=None, metavar="BENCH_JSON",
                  help="run nothing: write the table of this bench.json (e.g. one a GPU run "
-                      "returned) to --out's bench.md and to --benchmarks-md")
+                      "returned) to --out's bench.md (and bench.png) and to --benchmarks-md")
   args = p.parse_args(argv)
   md_path = args.benchmarks_md
   if md_path is None:
@@ -491,6 +558,8 @@ def main(argv=None):
       raise SystemExit(f"bench.py: --from-json {args.from_json} is not a bench.json: {e}")
     os.makedirs(args.out, exist_ok=True)
     table = write_markdown(results, os.path.join(args.out, "bench.md"))
+    if any(r["curve"] for r in _trainer_rows(results)):
+      write_figure(results, os.path.join(args.out, "bench.png"))
     if md_path:
       update_benchmarks_md(table, md_path)
     print(table)
@@ -513,6 +582,8 @@ def main(argv=None):
     with open(os.path.join(args.out, "bench.json"), "w") as f:
       json.dump(results, f, indent=2, default=float)
     write_markdown(results, os.path.join(args.out, "bench.md"))
+    if any(r["curve"] for r in _trainer_rows(results)):
+      write_figure(results, os.path.join(args.out, "bench.png"))
 
   if "env" in parts:
     sizes = [8] if args.tiny else [int(s) for s in args.env_sizes.split(",")]

@@ -61,7 +61,7 @@ def test_bench_puts_its_table_into_the_benchmarks_md_block_and_from_json_replace
               "--benchmarks-md", str(out / "B.md"), timeout=60)
   assert proc.returncode == 0, proc.stderr[-2000:]
   assert (out / "B.md").read_text() == text and (again / "bench.md").read_text() == table
-  assert sorted(os.listdir(again)) == ["bench.md"]
+  assert sorted(os.listdir(again)) == ["bench.md", "bench.png"]   # the tiny run has curves
   fresh = tmp_path / "new.md"   # no file yet: a title and the block
   bench_mod.update_benchmarks_md("T\n", str(fresh))
   assert fresh.read_text() == "# Benchmarks\n\n" + "\n".join(
@@ -101,6 +101,39 @@ def test_bench_time_to_threshold_entries_are_consistent(bench):
   # Brax's trainers ran to the end: the evaluation before training and the one after it.
   assert len(results["brax_ppo"]["curve"]) == 2 and len(results["brax_sac"]["curve"]) == 2
   assert TRAINER_HEADER in table
+
+
+def test_bench_wall_clock_table_gives_each_trainer_its_return_known_by_then(bench):
+  """Equal wall-clock: each column holds the eval return last known by that second ('-'
+  before the trainer's first eval), up to the last eval of any trainer."""
+  bench_mod = _experiment_module("bench")
+  curve = [(0, 10.0, 5.0), (100, 50.0, 65.0), (200, 90.0, 130.0)]
+  assert [bench_mod.return_at(curve, t) for t in (4.9, 5.0, 64.0, 65.0, 1e9)] == [
+      None, 10.0, 10.0, 50.0, 90.0]
+  # Round steps, at most 8 columns, the last at or past the last eval of any curve.
+  assert bench_mod.wall_clock_times([curve, [(0, 1.0, 400.0)]]) == [60.0 * k for k in range(1, 8)]
+  assert bench_mod.wall_clock_times([curve]) == [20.0 * k for k in range(1, 8)]   # 130 s
+  assert bench_mod.wall_clock_times([[(0, 1.0, 306.0)]]) == [60.0 * k for k in range(1, 7)]
+  assert bench_mod.wall_clock_times([[(0, 1.0, 7.5)]]) == [1.0 * k for k in range(1, 9)]
+  assert len(bench_mod.wall_clock_times([[(0, 1.0, 1e5)]])) == 8
+  assert bench_mod.wall_clock_times([[]]) == []
+  # A run that ended at 130 s: its last return at 140 s, "ended" from 160 s on.
+  assert [bench_mod._wall_clock_cell(curve, t, 20.0) for t in (0.0, 140.0, 160.0)] == [
+      "-", "90", "ended"]
+  results, table, out = bench
+  lines = table.splitlines()
+  head = next(i for i, line in enumerate(lines) if line.startswith("| eval return known at"))
+  times = [float(t) for t in lines[head].split("|")[2:-1]]
+  for key in ("ours", "brax_ppo", "brax_sac"):
+    r = results[key]
+    row = next(line for line in lines[head + 2:head + 5] if line.startswith(f"| {r['trainer']} |"))
+    cells = [c.strip() for c in row.split("|")[2:-1]]
+    expect = [bench_mod.return_at(r["curve"], t) for t in times]
+    ended = [t - times[0] >= r["curve"][-1][2] for t in times]
+    assert cells == ["ended" if e else "-" if v is None else f"{v:.0f}"
+                     for v, e in zip(expect, ended)], (key, cells)
+  assert max(times) >= max(r["curve"][-1][2] for r in (results["ours"], results["brax_ppo"]))
+  assert (out / "bench.png").stat().st_size > 0
 
 
 def test_bench_seed_scaling_is_relative_to_one_seed(bench):
