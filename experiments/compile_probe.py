@@ -52,7 +52,7 @@ def main(argv=None):
   from hyperjax.commands import build_env
   from hyperjax.config import make_config
   from hyperjax.ddpg import make_actor_policy
-  from hyperjax.runner import prepare, stack_hparams, unalias
+  from hyperjax.runner import prepare, program_memory, stack_hparams, unalias
   overrides = cli._config_overrides(args)
   t_start = time.perf_counter()
   try:
@@ -103,6 +103,10 @@ def main(argv=None):
       setup_s=round(t0 - t_start, 2), compile_s=round(compile_s, 2),
       chunk_s=[round(t, 3) for t in times], chunk_median_s=round(chunk_s, 3),
       env_steps_per_s=round(cfg.iters_per_chunk * cfg.num_envs * args.seeds / chunk_s),
+      # The chunk program's device memory (XLA's buffer assignment): its temporaries show a
+      # copy of the replay buffer if XLA makes one.
+      chunk_temp_gb=round(program_memory(c["chunk"]).get("temp_bytes", float("nan")) / 2**30, 6),
+      chunk_peak_gb=round(program_memory(c["chunk"]).get("peak_bytes", float("nan")) / 2**30, 6),
       eval_return=float(np.asarray(metrics["eval_return"]).mean()))))
 
 

@@ -52,13 +52,15 @@ for line in open(sys.argv[1]):
   except ValueError:
     rows.append(dict(error=line.strip()[:120]))
 base = next((r for r in rows if r.get("seeds") == 1 and "chunk_median_s" in r), None)
-print("| XLA_FLAGS | options | seeds | compile s | chunk s | env steps/s (all seeds) | chunk vs first |")
-print("|---|---|---:|---:|---:|---:|---:|")
+print("| XLA_FLAGS | options | seeds | compile s | chunk s | env steps/s (all seeds) | chunk vs first "
+      "| chunk temporaries GiB |")
+print("|---|---|---:|---:|---:|---:|---:|---:|")
 for r in rows:
   if "error" in r:
-    print(f"| failed: {r['error']} | | | | | | |"); continue
+    print(f"| failed: {r['error']} | | | | | | | |"); continue
   ratio = r["chunk_median_s"] / base["chunk_median_s"] if base else float("nan")
   options = " ".join(f"{k}={v}" for k, v in sorted(r.get("overrides", {}).items())) or "-"
   print(f"| `{r['xla_flags'].strip()}` | {options} | {r['seeds']} | {r['compile_s']:.1f} | "
-        f"{r['chunk_median_s']:.2f} | {r['env_steps_per_s']:,} | {ratio:.2f}x |")
+        f"{r['chunk_median_s']:.2f} | {r['env_steps_per_s']:,} | {ratio:.2f}x | "
+        f"{r.get('chunk_temp_gb', float('nan')):.3f} |")
 PY

@@ -272,6 +272,12 @@ def test_compile_probe_times_the_cli_programs_and_applies_overrides():
   assert out["compile_s"] > 0 and len(out["chunk_s"]) == 2
   # smoke: chunks of 3,200 env steps (100 iterations of 32 envs)
   assert out["env_steps_per_s"] == pytest.approx(3200 / out["chunk_median_s"], rel=0.01)
+  # The chunk's memory from XLA's buffer assignment: its peak holds the smoke preset's replay
+  # buffer (transitions of 4 + 4 + 2 + 3 floats on the point task); the temporaries are less.
+  from hyperjax.config import make_config
+  buffer_gb = make_config("smoke", env="point").buffer_size * 13 * 4 / 2**30
+  assert buffer_gb < out["chunk_peak_gb"] < 1.0
+  assert 0 < out["chunk_temp_gb"] < out["chunk_peak_gb"]
   bad = _run("compile_probe.py", "--preset", "smoke", "--batch", "1", timeout=120)
   assert bad.returncode != 0   # no abbreviations: --batch is not --batch-size
   assert bad.stderr.strip().splitlines()[-1] == (
