@@ -84,16 +84,10 @@ def make_learn(cfg: Config, policy: Policy, buffer, update, static_delay: bool =
     with jax.named_scope("sample"):   # named scopes: the profile's groups (trace_summary.py)
       return buffer.sample(buffer_state, key_sample, hp.gamma), key_loss
 
-  def draw_all(buffer_state, hp, key):
-    """Every update's (batch, loss key), as ``learn`` draws them with ``presample``."""
-    return jax.vmap(lambda k: draw(buffer_state, hp, k))(jax.random.split(key, steps))
-
-  def learn(learner, buffer_state, frozen, hp, key, xs=None):
-    """``xs``: the batches ``learn.draw_all(buffer_state, hp, key)`` drew (with ``presample``;
-    ``buffer_state`` is then not read)."""
+  def learn(learner, buffer_state, frozen, hp, key):
+    keys = jax.random.split(key, steps)
     # xs, one entry per update: (batch, loss key) drawn now, or the key to draw them from.
-    if xs is None:
-      xs = draw_all(buffer_state, hp, key) if presample else jax.random.split(key, steps)
+    xs = jax.vmap(lambda k: draw(buffer_state, hp, k))(keys) if presample else keys
 
     def one_update(learner, x, do_actor=None):
       batch, key_loss = x if presample else draw(buffer_state, hp, x)
@@ -114,7 +108,6 @@ def make_learn(cfg: Config, policy: Policy, buffer, update, static_delay: bool =
                                     unroll=min(cfg.update_unroll, steps // delay))
     return learner, jax.tree.map(lambda x: x.reshape((steps,) + x.shape[2:]), metrics)
 
-  learn.draw_all = draw_all
   return learn
 
 
@@ -125,9 +118,6 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
   the per-update sampling; for tests and benchmarks)."""
   num_envs, num_eval = cfg.num_envs, cfg.num_eval_envs
   obs_size, action_size = env.observation_size, env.action_size
-  if cfg.env_overlap != "off" and not presample:
-    raise ValueError(f"env_overlap={cfg.env_overlap!r} needs the presampled batches "
-                     "(presample=True)")
   buffer = make_buffer(cfg.buffer_size, num_envs, obs_size, action_size, cfg.batch_size,
                        cfg.n_step)
   init_learner, update = make_update(cfg, policy)
@@ -236,21 +226,17 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
         # The updates sample the buffer as it was before this step, so nothing they do waits
         # for the env step (with "stream" the two may run side by side on a GPU); this step's
         # transitions are written after both and sampled from the next iteration on. The
-        # observation statistics are updated first, exactly as in "off".
-        # The batches are gathered first, and the barrier makes the write wait for them, so that
-        # the buffer can be written in place after the reads. (On the CPU XLA's temporaries
-        # still grow by one obs-sized buffer array, with or without the barrier, over "off";
-        # compile_probe.py's chunk_temp_gb shows what a GPU does.)
+        # observation statistics are updated first, exactly as in "off". Whether XLA writes
+        # the buffer in place after the updates' reads or copies it first shows in the chunk's
+        # temporaries (compile_probe.py's chunk_temp_gb; on the CPU they grow by one obs-sized
+        # buffer array over "off", also with the reads fenced off by an optimization barrier).
         learner = with_stats(state.learner, state.env_state)
-        with jax.named_scope("learn"):
-          xs = learn.draw_all(state.buffer, hp, key_updates)
-        xs, buffer_state = jax.lax.optimization_barrier((xs, state.buffer))
         with jax.named_scope("env_step"):
           next_env_state = overlapped_step(state.env_state, action)
         with jax.named_scope("learn"):
-          learner, metrics = learn(learner, None, frozen, hp, key_updates, xs=xs)
+          learner, metrics = learn(learner, state.buffer, frozen, hp, key_updates)
         with jax.named_scope("buffer_write"):
-          state = state.replace(key=key, buffer=add(buffer_state, state.env_state,
+          state = state.replace(key=key, buffer=add(state.buffer, state.env_state,
                                                     next_env_state, action),
                                 env_state=next_env_state, iteration=state.iteration + 1)
 
