@@ -43,8 +43,15 @@ def main(argv=None):
   p.add_argument("--trace", default=None, metavar="DIR",
                  help="then profile one more chunk into DIR (jax.profiler, with the chunk's HLO "
                       "text) and print trace_summary.py's table of it")
+  p.add_argument("--compile-cache", default=None, metavar="DIR",
+                 help="JAX's persistent compilation cache in DIR, as `hyperjax pretrain "
+                      "--compile-cache` (a second probe with the same DIR times a warm compile)")
   cli._add_config_options(p)   # every config field as `hyperjax pretrain` takes it
   args = p.parse_args(argv)
+  try:
+    cli._use_compile_cache(args.compile_cache)   # before anything compiles
+  except cli.UsageError as e:
+    raise SystemExit(f"compile_probe.py: {e}") from None
   if args.chunks < 1:
     raise SystemExit("compile_probe.py: --chunks must be >= 1")
   if args.seeds < 1:
@@ -100,6 +107,7 @@ def main(argv=None):
   print(json.dumps(dict(
       xla_flags=os.environ.get("XLA_FLAGS", ""), device=jax.devices()[0].device_kind,
       preset=args.preset, seeds=args.seeds, overrides={k: str(v) for k, v in overrides.items()},
+      compile_cache=args.compile_cache,
       setup_s=round(t0 - t_start, 2), compile_s=round(compile_s, 2),
       chunk_s=[round(t, 3) for t in times], chunk_median_s=round(chunk_s, 3),
       env_steps_per_s=round(cfg.iters_per_chunk * cfg.num_envs * args.seeds / chunk_s),

@@ -288,6 +288,28 @@ def test_compile_probe_times_the_cli_programs_and_applies_overrides():
       "compile_probe.py: batch_size must be positive, got 0")
 
 
+def test_compile_probe_compile_cache_stores_the_programs_for_the_next_probe(tmp_path):
+  """--compile-cache DIR: the first probe stores its compiled programs there (the chunk among
+  them) and the second, with the same DIR and config, finds them: the same entries, none new
+  (its compile time is a warm compile's; no timing is asserted). A file for DIR: one line."""
+  cache = tmp_path / "cache"
+  outs = []
+  for _ in range(2):
+    proc = _run("compile_probe.py", "--preset", "smoke", "--env", "point", "--chunks", "1",
+                "--compile-cache", str(cache), timeout=180)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    outs.append((json.loads(proc.stdout.strip().splitlines()[-1]), sorted(os.listdir(cache))))
+  (first, entries), (second, again) = outs
+  assert first["compile_cache"] == second["compile_cache"] == str(cache)
+  assert any(e.startswith("jit_one_chunk-") for e in entries) and again == entries
+  assert first["eval_return"] == second["eval_return"]   # the same program, the same numbers
+  (tmp_path / "file").write_text("x")
+  bad = _run("compile_probe.py", "--preset", "smoke", "--compile-cache", str(tmp_path / "file"),
+             timeout=60)
+  assert bad.returncode != 0 and bad.stderr.strip().splitlines()[-1] == (
+      f"compile_probe.py: --compile-cache {tmp_path / 'file'} exists and is not a directory")
+
+
 def test_episode_ends_names_the_side_of_the_healthy_range_and_summarises():
   ee = _experiment_module("episode_ends")
   assert ee.cause(0.11, True, (0.2, 1.0)) == "below"
