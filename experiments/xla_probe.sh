@@ -59,7 +59,9 @@ for r in rows:
   if "error" in r:
     print(f"| failed: {r['error']} | | | | | | | |"); continue
   ratio = r["chunk_median_s"] / base["chunk_median_s"] if base else float("nan")
-  options = " ".join(f"{k}={v}" for k, v in sorted(r.get("overrides", {}).items())) or "-"
+  options = " ".join([f"{k}={v}" for k, v in sorted(r.get("overrides", {}).items())]
+                     + ([f"compile cache {r['compile_cache']}"] if r.get("compile_cache") else [])
+                     ) or "-"
   print(f"| `{r['xla_flags'].strip()}` | {options} | {r['seeds']} | {r['compile_s']:.1f} | "
         f"{r['chunk_median_s']:.2f} | {r['env_steps_per_s']:,} | {ratio:.2f}x | "
         f"{r.get('chunk_temp_gb', float('nan')):.3f} |")
