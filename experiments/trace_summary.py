@@ -243,14 +243,17 @@ def summarize(trace_path: str, hlo_text: str = "", iterations: int = 0) -> dict:
   busy = busy_time(events)
   per_scope = defaultdict(lambda: [0, 0.0])
   per_op = defaultdict(lambda: [0, 0.0, ""])
-  memcpy, scope = 0, "other"
+  memcpy, last_scope = 0, defaultdict(lambda: "other")
   for e in sorted(events, key=lambda e: e["ts"]):
     op = _instruction(e, names)
     if "memcpy" in e["name"].lower():
       memcpy += 1
     # A kernel the HLO names no scope for (XLA's passes drop some metadata) is counted in the
-    # scope of the kernel before it: the program runs its scopes one after the other.
-    scope = scope_of(names[op]) if op in names and scope_of(names[op]) != "other" else scope
+    # scope of the kernel before it on its stream: a stream runs its scopes one after another.
+    stream = (e.get("pid"), e.get("tid"))
+    if op in names and scope_of(names[op]) != "other":
+      last_scope[stream] = scope_of(names[op])
+    scope = last_scope[stream]
     per_scope[scope][0] += 1
     per_scope[scope][1] += e["dur"]
     key = op
@@ -263,8 +266,13 @@ def summarize(trace_path: str, hlo_text: str = "", iterations: int = 0) -> dict:
             for s, (c, t) in sorted(per_scope.items(), key=lambda kv: -kv[1][1])]
   top = [dict(op=o, scope=s, count=c, us=round(t, 1), mean_us=round(t / c, 2))
          for o, (c, t, s) in sorted(per_op.items(), key=lambda kv: -kv[1][1])[:20]]
+  kernel_us = sum(e["dur"] for e in events)
   return dict(trace=trace_path, iterations=iterations, kernels=len(events),
               span_us=round(span, 1), busy_us=round(busy, 1),
+              # Kernel time summed over the streams, over the time any ran: 1.0 when they ran
+              # one at a time (one stream), more when kernels ran side by side.
+              kernel_us=round(kernel_us, 1), concurrency=round(kernel_us / max(busy, 1e-9), 3),
+              streams=len({(e.get("pid"), e.get("tid")) for e in events}),
               idle_share=round(1 - busy / max(span, 1e-9), 4), memcpy_events=memcpy,
               named=sum(1 for e in events if _instruction(e, names) in names),
               scopes=scopes, top_ops=top)
@@ -275,7 +283,9 @@ def table(s: dict) -> str:
   lines = [f"{s['kernels']} kernels in {s['span_us'] / 1e3:.1f} ms "
            f"({s['span_us'] / n / 1e3:.3f} ms per iteration over {n}): busy "
            f"{s['busy_us'] / 1e3:.1f} ms, idle {100 * s['idle_share']:.1f}%, "
-           f"{s['memcpy_events']} memcpy events, {s['named']} kernels named by the HLO",
+           f"{s['memcpy_events']} memcpy events, {s['named']} kernels named by the HLO; "
+           f"kernel time {s['kernel_us'] / 1e3:.1f} ms over {s['streams']} stream(s), "
+           f"concurrency {s['concurrency']:.2f}",
            "", "| scope | kernels / iter | us / iter | share of busy |", "|---|---:|---:|---:|"]
   for r in s["scopes"]:
     lines.append(f"| {r['scope']} | {r['kernels_per_iter']:.1f} | {r['us_per_iter']:.1f} | "

@@ -460,6 +460,39 @@ ENTRY %main (x: f32[4]) -> f32[4] {
   assert ts._instruction(dict(name="k", args=dict(hlo_op="add.2")), names) == "add.2"
 
 
+def test_trace_summary_of_two_streams_counts_their_overlap_and_scopes_each(tmp_path):
+  """Kernels on two GPU streams (env_overlap=stream): busy time is their union, concurrency the
+  summed kernel time over it, and a kernel the HLO names no scope for takes the scope of the
+  kernel before it on its own stream, not the other stream's."""
+  import gzip
+  ts = _experiment_module("trace_summary")
+  hlo = """HloModule m
+
+ENTRY %main (x: f32[4]) -> f32[4] {
+  %x = f32[4]{0} parameter(0)
+  %add.1 = f32[4]{0} add(%x, %x), metadata={op_name="jit(chunk)/while/body/env_step/add"}
+  %mul.2 = f32[4]{0} multiply(%x, %x), metadata={op_name="jit(chunk)/while/body/learn/while/body/critic_grad/mul"}
+  ROOT %sub.3 = f32[4]{0} subtract(%add.1, %mul.2)
+}
+"""
+  meta = [dict(ph="M", name="process_name", pid=7, args=dict(name="/device:GPU:0"))]
+  kernel = lambda tid, ts0, dur, op: dict(ph="X", pid=7, tid=tid, ts=ts0, dur=dur, name=op,
+                                          args=dict(hlo_op=op))
+  # stream 1: env_step 0-10, then an unnamed kernel 10-14; stream 2: critic_grad 2-8, then an
+  # unnamed kernel 9-12 (it starts before stream 1's unnamed one, after stream 1's env_step).
+  events = meta + [kernel(1, 0.0, 10.0, "add.1"), kernel(2, 2.0, 6.0, "mul.2"),
+                   kernel(2, 9.0, 3.0, "sub.3"), kernel(1, 10.0, 4.0, "sub.3")]
+  path = tmp_path / "t.trace.json.gz"
+  with gzip.open(path, "wt") as f:
+    json.dump(dict(traceEvents=events), f)
+  s = ts.summarize(str(path), hlo, iterations=1)
+  assert (s["span_us"], s["busy_us"], s["kernel_us"], s["streams"]) == (14.0, 14.0, 23.0, 2)
+  assert s["concurrency"] == round(23.0 / 14.0, 3)
+  scopes = {r["scope"]: (r["kernels"], r["us"]) for r in s["scopes"]}
+  assert scopes == {"env_step": (2, 14.0), "critic_grad": (2, 9.0)}
+  assert "over 2 stream(s), concurrency 1.64" in ts.table(s)
+
+
 def test_trace_summary_counts_kernels_per_loop_body_from_the_hlo(tmp_path):
   ts = _experiment_module("trace_summary")
   hlo = """HloModule m
