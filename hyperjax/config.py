@@ -71,6 +71,8 @@ class Config:
   flat_optimizer: bool = _field(False, "Adam and the targets' Polyak averaging on each network's "
                                 "parameters as one flat vector (a few kernels per network "
                                 "instead of one per parameter array; the same arithmetic)")
+  presample: bool = _field(True, "draw all of an iteration's batches before its updates, in one "
+                           "vmapped gather (false: each update draws its own; the same batches)")
   env_overlap: str = _field("off", "experimental: off; delay (an iteration's gradient updates "
                             "sample the buffer as it was before that iteration's env step, so "
                             "the two are independent); stream (delay, with the env step put on a "
@@ -250,7 +252,12 @@ PRESETS = {
                 updates_per_step=2, actor_hidden=(128, 128), critic_hidden=(128, 128),
                 hyper_hidden=(128,),
                 n_step=3, gamma=0.97, tau=0.01, expl_noise=0.2, policy_delay=2, actor_lr=1e-3,
-                critic_lr=1e-3),
+                critic_lr=1e-3,
+                # Each update draws its own batch: on this project's 2-core CPU 9% faster per
+                # chunk than presampling (15.6 s against 17.2 s, the same numbers; XLA's CPU
+                # backend copies fewer replay-buffer arrays per iteration: the chunk's
+                # temporaries 0.045 against 0.057 GiB).
+                presample=False),
     "paper": dict(steps=3_000_000, num_envs=32, num_eval_envs=10, episode_length=1000,
                   eval_every=64_000, warmup_steps=10_000, buffer_size=1_000_000, batch_size=256,
                   updates_per_step=32, policy_delay=1, n_step=1, obs_norm=False,

@@ -61,7 +61,7 @@ def _tree_finite(tree) -> jax.Array:
 
 
 def make_learn(cfg: Config, policy: Policy, buffer, update, static_delay: bool = True,
-               presample: bool = True):
+               presample: bool | None = None):
   """``learn(learner, buffer_state, frozen, hp, key) -> (learner, metrics)``: the
   ``updates_per_step`` gradient updates of one iteration, each on its own sampled batch.
 
@@ -75,7 +75,9 @@ def make_learn(cfg: Config, policy: Policy, buffer, update, static_delay: bool =
   batches are drawn before the first, as one ``vmap`` of ``buffer.sample`` over the updates'
   keys: the same batches bitwise as drawing each inside its update (``presample=False``), in
   one set of gathers instead of one per update (on a GPU each gather is a kernel launch).
+  None: ``cfg.presample``.
   """
+  presample = cfg.presample if presample is None else presample
   steps, delay = cfg.updates_per_step, cfg.policy_delay
   static = static_delay and policy.trainable and steps % delay == 0
 
@@ -112,10 +114,10 @@ def make_learn(cfg: Config, policy: Policy, buffer, update, static_delay: bool =
 
 
 def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
-               presample: bool = True) -> Trainer:
+               presample: bool | None = None) -> Trainer:
   """Closes over the static config, the (single, unbatched) env and the policy.
   ``static_delay``, ``presample``: see ``make_learn`` (False keeps the ``lax.cond`` schedule /
-  the per-update sampling; for tests and benchmarks)."""
+  the per-update sampling; None: ``cfg.presample``)."""
   num_envs, num_eval = cfg.num_envs, cfg.num_eval_envs
   obs_size, action_size = env.observation_size, env.action_size
   buffer = make_buffer(cfg.buffer_size, num_envs, obs_size, action_size, cfg.batch_size,

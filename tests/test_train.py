@@ -268,6 +268,12 @@ def test_presampled_batches_are_the_per_update_batches(static):
     learn = make_learn(cfg, policy, buffer, update, static, presample)
     out[presample] = jax.jit(learn)(state.learner, state.buffer, {}, hp, jax.random.PRNGKey(9))
   chex.assert_trees_all_close(out[True], out[False], atol=1e-6, rtol=1e-6)
+  # presample=None takes the config's field (the `cpu` preset sets it false): the same program.
+  per_update_cfg = make_config("smoke", env="point", steps=6_400, updates_per_step=4,
+                               policy_delay=2, n_step=3, presample=False)
+  learn = make_learn(per_update_cfg, policy, buffer, update, static)
+  chex.assert_trees_all_equal(
+      jax.jit(learn)(state.learner, state.buffer, {}, hp, jax.random.PRNGKey(9)), out[False])
   # The updates did move the learner (the comparison above is not between two no-ops).
   moved = [not np.allclose(a, b) for a, b in zip(jax.tree.leaves(out[True][0].critic),
                                                 jax.tree.leaves(state.learner.critic))]
