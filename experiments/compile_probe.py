@@ -104,6 +104,7 @@ def main(argv=None):
       json.dump(summary, f, indent=2)
     print(trace_summary.table(summary), file=sys.stderr)
   chunk_s = float(np.median(timed))
+  memory = program_memory(c["chunk"])
   print(json.dumps(dict(
       xla_flags=os.environ.get("XLA_FLAGS", ""), device=jax.devices()[0].device_kind,
       preset=args.preset, seeds=args.seeds, overrides={k: str(v) for k, v in overrides.items()},
@@ -113,8 +114,8 @@ def main(argv=None):
       env_steps_per_s=round(cfg.iters_per_chunk * cfg.num_envs * args.seeds / chunk_s),
       # The chunk program's device memory (XLA's buffer assignment): its temporaries show a
       # copy of the replay buffer if XLA makes one.
-      chunk_temp_gb=round(program_memory(c["chunk"]).get("temp_bytes", float("nan")) / 2**30, 6),
-      chunk_peak_gb=round(program_memory(c["chunk"]).get("peak_bytes", float("nan")) / 2**30, 6),
+      chunk_temp_gb=round(memory.get("temp_bytes", float("nan")) / 2**30, 6),
+      chunk_peak_gb=round(memory.get("peak_bytes", float("nan")) / 2**30, 6),
       eval_return=float(np.asarray(metrics["eval_return"]).mean()))))
 
 

@@ -23,8 +23,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-# name -> (config overrides, static_delay[, jax.default_matmul_precision for the whole program
-# [, presample]])
+# name -> (config overrides, static_delay[, jax.default_matmul_precision for the whole program])
 VARIANTS = {
     "fast (cond schedule, as of 2026-12-13)": ({}, False),
     "fast (static schedule)": ({}, True),
@@ -38,13 +37,15 @@ VARIANTS = {
     "static, all matmuls full f32": ({}, True, "float32"),
     "static, critics 256x256": (dict(critic_hidden=(256, 256)), True),
     "static, 4 updates x batch 8192": (dict(updates_per_step=4, batch_size=8192), True),
-    "static, per-update sampling (before 2026-12-14)": ({}, True, None, False),
+    "static, per-update sampling (before 2026-12-14)": (dict(presample=False), True),
+    # The `fast` preset's optimizer since the tenth GPU session: the same as its static schedule.
     "static, flat optimizer": (dict(flat_optimizer=True), True),
+    "static, per-array optimizer (before the tenth GPU session)": (dict(flat_optimizer=False),
+                                                                    True),
 }
 
 
-def time_learn(cfg, obs_size, action_size, static_delay, iters, repeats=3, precision=None,
-               presample=True):
+def time_learn(cfg, obs_size, action_size, static_delay, iters, repeats=3, precision=None):
   from hyperjax import networks
   from hyperjax.buffer import make_buffer
   from hyperjax.ddpg import make_actor_policy, make_update
@@ -53,7 +54,7 @@ def time_learn(cfg, obs_size, action_size, static_delay, iters, repeats=3, preci
   buffer = make_buffer(cfg.buffer_size, cfg.num_envs, obs_size, action_size, cfg.batch_size,
                        cfg.n_step)
   init_learner, update = make_update(cfg, policy)
-  learn = make_learn(cfg, policy, buffer, update, static_delay, presample)
+  learn = make_learn(cfg, policy, buffer, update, static_delay)   # cfg.presample
   hp = cfg.hparams()
   key = jax.random.PRNGKey(0)
   critic = networks.critic_init(key, obs_size, action_size, cfg.critic_hidden, cfg.layer_norm,
@@ -93,7 +94,8 @@ def time_learn(cfg, obs_size, action_size, static_delay, iters, repeats=3, preci
 
 # Variants that change speed only, not what is learned per update (same batch, updates, widths).
 SAME_LEARNING = ("fast (static schedule)", "static, unroll 4", "static, bf16 critics",
-                 "static, bf16, unroll 4", "static, flat optimizer")
+                 "static, bf16, unroll 4", "static, flat optimizer",
+                 "static, per-array optimizer (before the tenth GPU session)")
 
 
 def pick_flags(path: str, margin: float = 0.9) -> str:
@@ -112,6 +114,8 @@ def pick_flags(path: str, margin: float = 0.9) -> str:
     flags.append("--update-unroll 4")
   if "flat optimizer" in best["variant"]:
     flags.append("--flat-optimizer true")
+  if "per-array optimizer" in best["variant"]:
+    flags.append("--flat-optimizer false")
   return " ".join(flags)
 
 
@@ -151,12 +155,11 @@ def main(argv=None):
   rows = []
   for name in names:
     overrides, static, *rest = VARIANTS[name]
-    precision, presample = (list(rest) + [None, True][len(rest):])[:2]
+    precision = rest[0] if rest else None
     if args.tiny:
       overrides = {k: v for k, v in overrides.items() if k not in ("batch_size",)}
     cfg = make_config(preset, env="ant", **overrides)
-    r = time_learn(cfg, args.obs_size, args.action_size, static, iters, precision=precision,
-                   presample=presample)
+    r = time_learn(cfg, args.obs_size, args.action_size, static, iters, precision=precision)
     r.update(variant=name, batch_size=cfg.batch_size, updates_per_step=cfg.updates_per_step,
              critic_hidden=list(cfg.critic_hidden), critic_dtype=cfg.critic_dtype)
     rows.append(r)

@@ -159,12 +159,12 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
     from jax.experimental.compute_on import compute_on
     step_jit = jax.jit(step_fn)
 
-    def overlapped_step(env_state, action):
+    def chunk_step(env_state, action):
       """The env step as a call XLA puts on GPU stream 1 (``compute_on``; ignored off a GPU)."""
       with compute_on("gpu_stream:1"):
         return step_jit(env_state, action)
   else:
-    overlapped_step = step_fn
+    chunk_step = step_fn
 
   def warmup(state: TrainState, hp: HParams, frozen) -> TrainState:
     """``warmup_iters`` steps of uniform random actions: fills the buffer and the obs statistics."""
@@ -217,30 +217,28 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
         action = jnp.clip(action + std * jax.random.normal(key_noise, action.shape), -1.0, 1.0)
         eval_action = policy.apply(snapshot, frozen, obs[num_envs:], snapshot_stats)
         action = jnp.concatenate([action, eval_action])
+      # The observation statistics take this step's observations before the updates (either
+      # order below). "off": the step's transitions are written, then the updates sample the
+      # buffer with them. Otherwise the updates sample the buffer as it was before this step,
+      # so nothing they do waits for the env step (with "stream" the two may run side by side
+      # on a GPU), and the transitions are written after both. Whether XLA then writes the
+      # buffer in place or copies it first shows in the chunk's temporaries (compile_probe.py's
+      # chunk_temp_gb; on the CPU they grow by one obs-sized buffer array over "off").
+      learner = with_stats(state.learner, state.env_state)
+      with jax.named_scope("env_step"):
+        next_env_state = chunk_step(state.env_state, action)
       if cfg.env_overlap == "off":
-        with jax.named_scope("env_step"):
-          next_env_state = step_fn(state.env_state, action)
         with jax.named_scope("buffer_write"):
-          state = write(state.replace(key=key), state.env_state, next_env_state, action)
+          buffer_state = add(state.buffer, state.env_state, next_env_state, action)
         with jax.named_scope("learn"):
-          learner, metrics = learn(state.learner, state.buffer, frozen, hp, key_updates)
+          learner, metrics = learn(learner, buffer_state, frozen, hp, key_updates)
       else:
-        # The updates sample the buffer as it was before this step, so nothing they do waits
-        # for the env step (with "stream" the two may run side by side on a GPU); this step's
-        # transitions are written after both and sampled from the next iteration on. The
-        # observation statistics are updated first, exactly as in "off". Whether XLA writes
-        # the buffer in place after the updates' reads or copies it first shows in the chunk's
-        # temporaries (compile_probe.py's chunk_temp_gb; on the CPU they grow by one obs-sized
-        # buffer array over "off", also with the reads fenced off by an optimization barrier).
-        learner = with_stats(state.learner, state.env_state)
-        with jax.named_scope("env_step"):
-          next_env_state = overlapped_step(state.env_state, action)
         with jax.named_scope("learn"):
           learner, metrics = learn(learner, state.buffer, frozen, hp, key_updates)
         with jax.named_scope("buffer_write"):
-          state = state.replace(key=key, buffer=add(state.buffer, state.env_state,
-                                                    next_env_state, action),
-                                env_state=next_env_state, iteration=state.iteration + 1)
+          buffer_state = add(state.buffer, state.env_state, next_env_state, action)
+      state = state.replace(key=key, learner=learner, buffer=buffer_state,
+                            env_state=next_env_state, iteration=state.iteration + 1)
 
       alive = acc["alive"]
       m = next_env_state.metrics
@@ -250,7 +248,6 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
                  length=acc["length"] + alive,
                  alive=alive * (1.0 - next_env_state.done[num_envs:]))
 
-      state = state.replace(learner=learner)
       sums = dict(critic_loss=sums["critic_loss"] + metrics["critic_loss"].sum(),
                   q=sums["q"] + metrics["q"].sum(),
                   actor_loss=sums["actor_loss"] + metrics["actor_loss"].sum(),

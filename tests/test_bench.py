@@ -210,6 +210,8 @@ def test_pick_flags_takes_the_fastest_same_learning_variant_only_past_the_margin
   assert pick({base: 10.0, unroll: 9.5}) == ""          # within the 10% margin
   assert pick({unroll: 1.0}) == ""                       # no baseline to compare with
   assert pick({base: 10.0, "static, flat optimizer": 8.0}) == "--flat-optimizer true"
+  per_array = "static, per-array optimizer (before the tenth GPU session)"
+  assert pick({base: 10.0, per_array: 8.0}) == "--flat-optimizer false"
 
 
 def test_brax_caps_per_agent_and_their_errors():
