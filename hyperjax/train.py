@@ -15,7 +15,8 @@ row is the jump-start (untrained or transferred policy) and ``evaluate`` scores 
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple
+import inspect
+from typing import Any, Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -44,6 +45,23 @@ class Trainer(NamedTuple):
   evaluate: Any   # (state, hp, frozen) -> metrics of the current policy
   train: Any      # (key, hp, frozen) -> (TrainState, {"chunks": ..., "final": ...})
 
+
+def on_gpu_stream(fn: Callable, stream: int) -> Callable:
+  """``fn`` as a call that XLA runs on GPU stream ``stream`` (``jax.experimental.compute_on``).
+
+  jax <= 0.10 spells it as a context manager around a jitted call; jax 0.11 as a function
+  transform that also names the outputs' memory space (device memory here)."""
+  from jax.experimental.compute_on import compute_on
+  compute_type = f"gpu_stream:{stream}"
+  if "out_memory_spaces" in inspect.signature(compute_on).parameters:   # jax >= 0.11
+    return compute_on(fn, compute_type=compute_type, out_memory_spaces=jax.memory.Space.Device)
+  fn_jit = jax.jit(fn)
+
+  def call(*args):
+    with compute_on(compute_type):
+      return fn_jit(*args)
+
+  return call
 
 def _eval_metrics(ret, speed_sum, task_vel_sum, length):
   n = ret.shape[0]
@@ -155,16 +173,8 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
                          buffer=add(state.buffer, env_state, next_env_state, action),
                          env_state=next_env_state, iteration=state.iteration + 1)
 
-  if cfg.env_overlap == "stream":
-    from jax.experimental.compute_on import compute_on
-    step_jit = jax.jit(step_fn)
-
-    def chunk_step(env_state, action):
-      """The env step as a call XLA puts on GPU stream 1 (``compute_on``; ignored off a GPU)."""
-      with compute_on("gpu_stream:1"):
-        return step_jit(env_state, action)
-  else:
-    chunk_step = step_fn
+  # The env step as a call XLA puts on GPU stream 1 (``compute_on``; ignored off a GPU).
+  chunk_step = on_gpu_stream(step_fn, 1) if cfg.env_overlap == "stream" else step_fn
 
   def warmup(state: TrainState, hp: HParams, frozen) -> TrainState:
     """``warmup_iters`` steps of uniform random actions: fills the buffer and the obs statistics."""

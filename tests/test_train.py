@@ -388,6 +388,24 @@ def test_env_overlap_stream_is_delay_with_the_env_step_on_a_second_stream():
   assert "_xla_stream_annotation" not in texts["delay"]
 
 
+def test_on_gpu_stream_uses_jax_0_11s_function_transform(monkeypatch):
+  """jax 0.11 made ``compute_on`` a function transform with keyword-only ``compute_type`` and
+  ``out_memory_spaces`` (the eleventh GPU session's stream run failed on the 0.10 spelling):
+  on_gpu_stream passes both, device memory for every output, and calls the transformed step."""
+  import jax.experimental.compute_on as compute_on_module
+  from hyperjax.train import on_gpu_stream
+  seen = {}
+
+  def compute_on(f=None, *, compute_type, out_memory_spaces, compiler_options=None):
+    seen.update(compute_type=compute_type, out_memory_spaces=out_memory_spaces)
+    return lambda *args: ("transformed", f(*args))
+
+  monkeypatch.setattr(compute_on_module, "compute_on", compute_on)
+  step = on_gpu_stream(lambda state, action: state + action, 2)
+  assert step(1, 2) == ("transformed", 3)
+  assert seen == dict(compute_type="gpu_stream:2", out_memory_spaces=jax.memory.Space.Device)
+
+
 def test_env_overlap_learns_point_source_task():
   cfg, env, policy = _setup(steps=44_800, env_overlap="delay")
   state, metrics = jax.jit(make_train(cfg, env, policy).train)(jax.random.PRNGKey(0),
