@@ -32,6 +32,8 @@
 # more steps).
 # TARGET=6000: each run also stops once its eval return reaches TARGET (--target-return), which
 # leaves time for the next variant.
+# COMPILE_CACHE=DIR: the runs use JAX's compilation cache in DIR (default off: every run compiles
+# cold, as the times in BENCHMARKS.md do; the CLI's own default is a cache in ~/.cache).
 # TINY=1: the same at CPU scale (point env, smoke preset) to check the script.
 set -u
 export PYTHONWARNINGS=ignore PYTHONUNBUFFERED=1
@@ -62,7 +64,7 @@ VARIANTS=${VARIANTS:-A-base C-envs8192}
 run() {   # NAME CAP FLAGS...
   local name=$1 cap=$2; shift 2
   timeout $((cap + 90)) python -m hyperjax pretrain $BASE "$@" ${EXTRA:-} ${TARGET:+--target-return $TARGET} --seeds 1 --out "runs/tune-$name" \
-    --force --time-limit "$cap" --ckpt-every 0 2>&1 | grep -v cuda_timer | tee "runs/tune-$name.log"
+    --force --time-limit "$cap" --ckpt-every 0 --compile-cache "${COMPILE_CACHE:-off}" 2>&1 | grep -v cuda_timer | tee "runs/tune-$name.log"
   # Each run's log and metrics under $OUT at once: a call cut off later still returns them.
   cp "runs/tune-$name.log" "$OUT/tune-$name.log"
   cp "runs/tune-$name/metrics.csv" "$OUT/metrics-$name.csv" 2>/dev/null || true

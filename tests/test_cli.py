@@ -156,6 +156,22 @@ def test_compile_cache_is_filled_and_a_cached_run_gives_the_same_rows(workspace,
   assert sorted(os.listdir(cache)) == sorted(entries)   # nothing new to compile: all cached
 
 
+def test_compile_cache_default_is_the_user_cache_unless_a_setting_names_one(tmp_path):
+  """The flag, then $HYPERJAX_COMPILE_CACHE, then JAX's own $JAX_COMPILATION_CACHE_DIR (left to
+  JAX), then $XDG_CACHE_HOME/hyperjax/jax, then ~/.cache/hyperjax/jax; 'off' stays 'off'."""
+  from hyperjax.cli import compile_cache_dir
+  home = os.path.expanduser("~")
+  assert compile_cache_dir(None, {}) == os.path.join(home, ".cache", "hyperjax", "jax")
+  assert compile_cache_dir(None, {"XDG_CACHE_HOME": str(tmp_path)}) == str(
+      tmp_path / "hyperjax" / "jax")
+  assert compile_cache_dir(None, {"JAX_COMPILATION_CACHE_DIR": "/j",
+                                  "XDG_CACHE_HOME": str(tmp_path)}) is None
+  assert compile_cache_dir(None, {"HYPERJAX_COMPILE_CACHE": "/h",
+                                  "JAX_COMPILATION_CACHE_DIR": "/j"}) == "/h"
+  assert compile_cache_dir("off", {"HYPERJAX_COMPILE_CACHE": "/h"}) == "off"
+  assert compile_cache_dir("/d", {"HYPERJAX_COMPILE_CACHE": "/h"}) == "/d"
+
+
 def test_target_return_stops_the_run_after_the_chunk_that_reached_it(workspace, tmp_path):
   """--target-return -1000 is reached by the first evaluation: the run stops after chunk 1, its
   rows are the full run's first rows, and the final evaluation is at chunk 1's end."""
