@@ -4,9 +4,10 @@
 # included), one after the other on one card; a table of the final eval return, env steps and
 # throughput comes last. The predictions are written in BENCHMARKS.md before the run.
 #   A base:       PRESET=fast as it is: since the eighth session C51 critics (101 atoms over
-#                 [-1000, 1000]) and gamma 0.99, 16 updates at batch 2048 per step of 4096 envs.
+#                 [-1000, 1000]) and gamma 0.99, 16 updates at batch 2048 per step of 8192 envs
+#                 (4096 until the eleventh session, whose C envs8192 made it the base).
 #   B bf16:       --critic-dtype bfloat16 (critics' matmuls in bf16, f32 accumulation)
-#   C envs8192:   --num-envs 8192: twice the data per iteration, half the replay ratio
+#   C envs16384:  --num-envs 16384: twice the data per iteration, half the replay ratio
 #   D fewer-upd:  --updates-per-step 4 --batch-size 16384: twice the samples, a quarter the updates
 #   E big-batch:  --updates-per-step 2 --batch-size 32768: twice the samples, 1/8 the updates
 #   F gamma97:    --gamma 0.97 over [-500, 500]: C51 with the earlier discount (the eighth
@@ -16,16 +17,17 @@
 #                 until then H was C51 on the scalar base)
 #   K b1024x32:   --batch-size 1024 --updates-per-step 32: twice the updates at half the batch
 #   M atoms51:    --critic-atoms 51: half the atoms over the same support
-#   N envs8192-b4096: --num-envs 8192 --batch-size 4096: twice the data per iteration and the
-#                 same replay ratio, at twice the batch
+#   N envs16384-b4096: --num-envs 16384 --batch-size 4096: twice the data per iteration and
+#                 the same replay ratio, at twice the batch
 #   P flat:       --flat-optimizer true: Adam and Polyak on each network's raveled parameters
 #                 (the same arithmetic in fewer kernels)
 #   Q delay:      --env-overlap delay: the updates sample the buffer from before the env step
 #   R stream:     --env-overlap stream: Q, with the env step on a second GPU stream
+#   S envs4096:   --num-envs 4096: the base before the eleventh session
 # The seventh session's I (16 x 2048) is the base now, and its L (I with gamma 0.99) is H.
 # COMBINE=1 then runs Z-combo: the flags of the variants that ended above REF (default: A-base's
-# final return on this machine if it ran here, else 6353, the base's at 240 s on an H200 in the
-# eighth session), of each group of exclusive variants (D E K; C N; H M) only the best (if none
+# final return on this machine if it ran here, else 6720, the base's (8192 envs) final eval
+# after 145 s on an H200 in the eleventh session), of each group of exclusive variants (D E K; C N S; H M) only the best (if none
 # ended above REF, the best variant's flags), for CAP_COMBO s (default CAP).
 # EXTRA="--steps 200000000": flags added to every variant's command (the preset's 123M env
 # steps end a run at ~370 s on an H200: 365k env steps/s and the compile; a longer CAP needs
@@ -41,12 +43,12 @@ OUT=${OUT:-runs/gpu-out}; mkdir -p "$OUT" runs
 if [ "${TINY:-0}" = 1 ]; then
   BASE="--preset smoke --env point"; CAP=${CAP:-10}; BIG=64; EVERY=6400; BATCH=256; HUGE=512
 else
-  BASE="--preset fast"; CAP=${CAP:-240}; BIG=8192; EVERY=8192000; BATCH=16384; HUGE=32768
+  BASE="--preset fast"; CAP=${CAP:-240}; BIG=16384; EVERY=16384000; BATCH=16384; HUGE=32768
 fi
 declare -A FLAGS=(
   [A-base]=""
   [B-bf16]="--critic-dtype bfloat16"
-  [C-envs8192]="--num-envs $BIG --eval-every $EVERY"
+  [C-envs16384]="--num-envs $BIG --eval-every $EVERY"
   [D-fewer-upd]="--updates-per-step 4 --batch-size $BATCH"
   [E-big-batch]="--updates-per-step 2 --batch-size $HUGE"
   [F-gamma97]="--gamma 0.97 --critic-v-min -500 --critic-v-max 500"
@@ -54,13 +56,14 @@ declare -A FLAGS=(
   [H-scalar]="--critic-atoms 0"
   [K-b1024x32]="--updates-per-step 32 --batch-size $((BATCH / 16))"
   [M-atoms51]="--critic-atoms 51"
-  [N-envs8192-b4096]="--num-envs $BIG --eval-every $EVERY --batch-size $((BATCH / 4))"
+  [N-envs16384-b4096]="--num-envs $BIG --eval-every $EVERY --batch-size $((BATCH / 4))"
   [P-flat]="--flat-optimizer true"
   [Q-delay]="--env-overlap delay"
   [R-stream]="--env-overlap stream"
+  [S-envs4096]="--num-envs 4096 --eval-every 4096000"   # the preset before the eleventh session
 )
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader 2>/dev/null || true
-VARIANTS=${VARIANTS:-A-base C-envs8192}
+VARIANTS=${VARIANTS:-A-base C-envs16384}
 run() {   # NAME CAP FLAGS...
   local name=$1 cap=$2; shift 2
   timeout $((cap + 90)) python -m hyperjax pretrain $BASE "$@" ${EXTRA:-} ${TARGET:+--target-return $TARGET} --seeds 1 --out "runs/tune-$name" \
@@ -76,7 +79,7 @@ for v in $VARIANTS; do
   run "$v" "$CAP" ${FLAGS[$v]}
 done
 if [ "${COMBINE:-0}" = 1 ]; then
-  # PICK="B-bf16 C-envs8192": combine these; else the rule above on this machine's runs.
+  # PICK="B-bf16 C-envs16384": combine these; else the rule above on this machine's runs.
   [ -n "${PICK:-}" ] || PICK=$(python - "${REF:-}" $VARIANTS <<'PY'
 import csv, sys
 ref, variants = sys.argv[1], sys.argv[2:]
@@ -86,9 +89,9 @@ for v in variants:
     final[v] = float(list(csv.DictReader(open(f"runs/tune-{v}/metrics.csv")))[-1]["eval_return"])
   except (OSError, IndexError):
     pass
-ref = float(ref) if ref else final.get("A-base", 6353.0)
+ref = float(ref) if ref else final.get("A-base", 6720.0)
 good = [v for v in final if final[v] > ref and v != "A-base"]
-for group in (("D-fewer-upd", "E-big-batch", "K-b1024x32"), ("C-envs8192", "N-envs8192-b4096"),
+for group in (("D-fewer-upd", "E-big-batch", "K-b1024x32"), ("C-envs16384", "N-envs16384-b4096", "S-envs4096"),
               ("H-scalar", "M-atoms51")):
   members = [v for v in good if v in group]
   while len(members) > 1:
