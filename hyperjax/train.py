@@ -143,7 +143,10 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
   init_learner, update = make_update(cfg, policy)
   learn = make_learn(cfg, policy, buffer, update, static_delay, presample)
   reset_fn = jax.vmap(env.reset, in_axes=(0, None))
-  step_fn = jax.vmap(env.step)
+  # One env's step under jit, so JAX traces MJX's step once and reuses that trace in the warm-up,
+  # the chunk and the evaluation (the same avals per env): tracing MJX is half of lowering the
+  # four programs. XLA inlines the call; the numbers are the same.
+  step_fn = jax.vmap(jax.jit(env.step))
   stats_of = (lambda learner: learner.obs_stats) if cfg.obs_norm else (lambda learner: None)
 
   def init(key, hp: HParams, frozen) -> TrainState:

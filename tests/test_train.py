@@ -388,6 +388,18 @@ def test_env_overlap_stream_is_delay_with_the_env_step_on_a_second_stream():
   assert "_xla_stream_annotation" not in texts["delay"]
 
 
+def test_the_env_step_is_traced_once_for_all_four_programs(monkeypatch):
+  """init, warm-up, chunk and evaluation all step the env; its step runs under one jit, so JAX
+  traces it once (on Ant, tracing MJX's step was half of lowering the four programs)."""
+  cfg, env, policy = _setup()
+  calls = []
+  step = env.step
+  monkeypatch.setattr(env, "step", lambda state, action: calls.append(1) or step(state, action))
+  keys = jnp.stack([jax.random.PRNGKey(0)])
+  lower_programs(cfg, env, policy, keys, stack_hparams([cfg.hparams()]), {})
+  assert len(calls) == 1
+
+
 def test_on_gpu_stream_uses_jax_0_11s_function_transform(monkeypatch):
   """jax 0.11 made ``compute_on`` a function transform with keyword-only ``compute_type`` and
   ``out_memory_spaces`` (the eleventh GPU session's stream run failed on the 0.10 spelling):
