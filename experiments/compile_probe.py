@@ -46,6 +46,9 @@ def main(argv=None):
   p.add_argument("--compile-cache", default=None, metavar="DIR",
                  help="JAX's persistent compilation cache in DIR, as `hyperjax pretrain "
                       "--compile-cache` (a second probe with the same DIR times a warm compile)")
+  p.add_argument("--lower-only", action="store_true",
+                 help="only trace and lower the four programs (no compile, no chunk): print the "
+                      "seconds each took, in the order the CLI lowers them")
   cli._add_config_options(p)   # every config field as `hyperjax pretrain` takes it
   args = p.parse_args(argv)
   try:
@@ -76,6 +79,18 @@ def main(argv=None):
                              cfg.layer_norm)
   keys = jax.numpy.stack([jax.random.PRNGKey(s) for s in range(args.seeds)])
   hparams = stack_hparams([cfg.hparams()] * args.seeds)
+  if args.lower_only:
+    from hyperjax.runner import lower_programs
+    marks, names = [time.perf_counter()], []
+    lower_programs(cfg, env, policy, keys, hparams, {},
+                   on_lowered=lambda _, name, __: (names.append(name),
+                                                   marks.append(time.perf_counter())))
+    print(json.dumps(dict(
+        device=jax.devices()[0].device_kind, preset=args.preset, seeds=args.seeds,
+        overrides={k: str(v) for k, v in overrides.items()},
+        setup_s=round(marks[0] - t_start, 2), lower_s=round(marks[-1] - marks[0], 2),
+        lower_program_s={n: round(b - a, 2) for n, a, b in zip(names, marks, marks[1:])})))
+    return
   t0 = time.perf_counter()
   programs = prepare(cfg, env, policy, keys, hparams, {})
   compile_s = time.perf_counter() - t0

@@ -290,6 +290,16 @@ def test_compile_probe_times_the_cli_programs_and_applies_overrides():
       "compile_probe.py: batch_size must be positive, got 0")
 
 
+def test_compile_probe_lower_only_times_each_of_the_four_programs():
+  proc = _run("compile_probe.py", "--preset", "smoke", "--env", "point", "--lower-only",
+              timeout=120)
+  assert proc.returncode == 0, proc.stderr[-2000:]
+  out = json.loads(proc.stdout.strip().splitlines()[-1])
+  assert list(out["lower_program_s"]) == ["chunk", "init", "warmup", "evaluate"]
+  assert abs(sum(out["lower_program_s"].values()) - out["lower_s"]) < 0.05
+  assert "compile_s" not in out
+
+
 def test_compile_probe_compile_cache_stores_the_programs_for_the_next_probe(tmp_path):
   """--compile-cache DIR: the first probe stores its compiled programs there (the chunk among
   them) and the second, with the same DIR and config, finds them: the same entries, none new
