@@ -75,13 +75,31 @@ def make_buffer(capacity: int, num_envs: int, obs_size: int, action_size: int,
     data = {k: v.at[state.pos].set(transition[k].astype(v.dtype)) for k, v in state.data.items()}
     return BufferState(data, (state.pos + 1) % rows, jnp.minimum(state.count + 1, rows))
 
-  def sample(state: BufferState, key: jax.Array, gamma: jax.Array) -> Batch:
+  def sample(state: BufferState, key: jax.Array, gamma: jax.Array,
+             pending: dict | None = None) -> Batch:
+    """A batch of ``batch_size`` n-step transitions. ``pending``: a transition not written yet,
+    sampled as if ``add(state, pending)`` had come first (the same batch, bitwise), read from
+    the arrays as they are with that row laid over them. So the write can come after every read
+    of the arrays, and XLA updates them in place instead of copying them (on the CPU it copied
+    four of the six arrays every iteration when the reads followed the write)."""
+    if pending is not None:
+      new_row = state.pos
+      state = BufferState(state.data, (state.pos + 1) % rows, jnp.minimum(state.count + 1, rows))
     key_row, key_env = jax.random.split(key)
     # Valid start rows: the oldest ``count - n_step + 1`` rows (each followed by n-1 written rows).
     offset = jax.random.randint(key_row, (batch_size,), 0, jnp.maximum(state.count - n_step + 1, 1))
     row0 = (state.pos - state.count + offset) % rows
     env = jax.random.randint(key_env, (batch_size,), 0, num_envs)
-    get = lambda name, k: state.data[name][(row0 + k) % rows, env]
+
+    def get(name, k):
+      row = (row0 + k) % rows
+      value = state.data[name][row, env]
+      if pending is None:
+        return value
+      new = pending[name].astype(value.dtype)[env]
+      return jnp.where((row == new_row).reshape((batch_size,) + (1,) * (value.ndim - 1)),
+                       new, value)
+
     reward = jnp.zeros((batch_size,), jnp.float32)
     discount = jnp.zeros((batch_size,), jnp.float32)
     next_obs = get("next_obs", 0)

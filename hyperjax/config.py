@@ -255,9 +255,10 @@ PRESETS = {
                 n_step=3, gamma=0.97, tau=0.01, expl_noise=0.2, policy_delay=2, actor_lr=1e-3,
                 critic_lr=1e-3,
                 # Each update draws its own batch: on this project's 2-core CPU 9% faster per
-                # chunk than presampling (15.6 s against 17.2 s, the same numbers; XLA's CPU
-                # backend copies fewer replay-buffer arrays per iteration: the chunk's
-                # temporaries 0.045 against 0.057 GiB).
+                # chunk than presampling when the buffer was written before the updates read it
+                # (15.6 s against 17.2 s, the same numbers: XLA's CPU backend copied fewer
+                # replay-buffer arrays per iteration), and 3% faster (10.8 s against 11.1 s)
+                # since the write comes after the reads and nothing is copied.
                 presample=False),
     "paper": dict(steps=3_000_000, num_envs=32, num_eval_envs=10, episode_length=1000,
                   eval_every=64_000, warmup_steps=10_000, buffer_size=1_000_000, batch_size=256,

@@ -99,18 +99,19 @@ def make_learn(cfg: Config, policy: Policy, buffer, update, static_delay: bool =
   steps, delay = cfg.updates_per_step, cfg.policy_delay
   static = static_delay and policy.trainable and steps % delay == 0
 
-  def draw(buffer_state, hp, key):
+  def draw(buffer_state, pending, hp, key):
     key_sample, key_loss = jax.random.split(key)
     with jax.named_scope("sample"):   # named scopes: the profile's groups (trace_summary.py)
-      return buffer.sample(buffer_state, key_sample, hp.gamma), key_loss
+      return buffer.sample(buffer_state, key_sample, hp.gamma, pending), key_loss
 
-  def learn(learner, buffer_state, frozen, hp, key):
+  def learn(learner, buffer_state, frozen, hp, key, pending=None):
+    """``pending``: a transition to sample as if written (``buffer.sample``'s)."""
     keys = jax.random.split(key, steps)
     # xs, one entry per update: (batch, loss key) drawn now, or the key to draw them from.
-    xs = jax.vmap(lambda k: draw(buffer_state, hp, k))(keys) if presample else keys
+    xs = jax.vmap(lambda k: draw(buffer_state, pending, hp, k))(keys) if presample else keys
 
     def one_update(learner, x, do_actor=None):
-      batch, key_loss = x if presample else draw(buffer_state, hp, x)
+      batch, key_loss = x if presample else draw(buffer_state, pending, hp, x)
       return update(learner, frozen, batch, hp, key_loss, do_actor)
 
     if not static:
@@ -163,13 +164,22 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
       return learner.replace(obs_stats=update_stats(learner.obs_stats, env_state.obs[:num_envs]))
     return learner
 
+  def transition(env_state, next_env_state, action) -> dict:
+    return dict(obs=env_state.obs[:num_envs], action=action[:num_envs],
+                reward=next_env_state.reward[:num_envs],
+                next_obs=next_env_state.info["final_obs"][:num_envs],
+                terminated=next_env_state.info["terminated"][:num_envs],
+                done=next_env_state.done[:num_envs])
+
   def add(buffer_state, env_state, next_env_state, action):
-    return buffer.add(buffer_state, dict(
-        obs=env_state.obs[:num_envs], action=action[:num_envs],
-        reward=next_env_state.reward[:num_envs],
-        next_obs=next_env_state.info["final_obs"][:num_envs],
-        terminated=next_env_state.info["terminated"][:num_envs],
-        done=next_env_state.done[:num_envs]))
+    return buffer.add(buffer_state, transition(env_state, next_env_state, action))
+
+  def add_after(buffer_state, row: dict, metrics) -> BufferState:
+    """Writes ``row`` once the updates have read the buffer: each written value depends on
+    their critic loss (times 0, NaN and inf mapped to finite first), so XLA must order the
+    updates' reads before the write and can write the arrays in place."""
+    after = 0.0 * jnp.nan_to_num(jnp.sum(metrics["critic_loss"]))
+    return buffer.add(buffer_state, {k: v + after.astype(v.dtype) for k, v in row.items()})
 
   def write(state: TrainState, env_state, next_env_state, action) -> TrainState:
     return state.replace(learner=with_stats(state.learner, env_state),
@@ -230,26 +240,24 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
         action = jnp.clip(action + std * jax.random.normal(key_noise, action.shape), -1.0, 1.0)
         eval_action = policy.apply(snapshot, frozen, obs[num_envs:], snapshot_stats)
         action = jnp.concatenate([action, eval_action])
-      # The observation statistics take this step's observations before the updates (either
-      # order below). "off": the step's transitions are written, then the updates sample the
-      # buffer with them. Otherwise the updates sample the buffer as it was before this step,
-      # so nothing they do waits for the env step (with "stream" the two may run side by side
-      # on a GPU), and the transitions are written after both. Whether XLA then writes the
-      # buffer in place or copies it first shows in the chunk's temporaries (compile_probe.py's
-      # chunk_temp_gb; on the CPU they grow by one obs-sized buffer array over "off").
+      # The observation statistics take this step's observations before the updates. "off": the
+      # updates sample the buffer as if this step's transitions were written (learn's
+      # ``pending``: the same batches bitwise as writing first). Otherwise they sample the buffer
+      # as it was before this step, so nothing they do waits for the env step (with "stream"
+      # the two may run side by side on a GPU). Either way the transitions are written after
+      # the updates' reads (``add_after``), so XLA writes the buffer in place: on the CPU, with
+      # the write first, it copied four of its six arrays every iteration (the ``cpu`` preset's
+      # chunk 15.7 s against 11.6 s now, the same numbers).
       learner = with_stats(state.learner, state.env_state)
       with jax.named_scope("env_step"):
         next_env_state = chunk_step(state.env_state, action)
-      if cfg.env_overlap == "off":
-        with jax.named_scope("buffer_write"):
-          buffer_state = add(state.buffer, state.env_state, next_env_state, action)
-        with jax.named_scope("learn"):
-          learner, metrics = learn(learner, buffer_state, frozen, hp, key_updates)
-      else:
-        with jax.named_scope("learn"):
-          learner, metrics = learn(learner, state.buffer, frozen, hp, key_updates)
-        with jax.named_scope("buffer_write"):
-          buffer_state = add(state.buffer, state.env_state, next_env_state, action)
+      # "off" samples the new row through learn's ``pending`` (the batches of writing it first).
+      row = transition(state.env_state, next_env_state, action)
+      with jax.named_scope("learn"):
+        learner, metrics = learn(learner, state.buffer, frozen, hp, key_updates,
+                                 row if cfg.env_overlap == "off" else None)
+      with jax.named_scope("buffer_write"):
+        buffer_state = add_after(state.buffer, row, metrics)
       state = state.replace(key=key, learner=learner, buffer=buffer_state,
                             env_state=next_env_state, iteration=state.iteration + 1)
 

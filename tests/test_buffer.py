@@ -37,6 +37,30 @@ def test_circular_writes_and_valid_sampling():
   np.testing.assert_array_equal(batch.obs[:, 0], batch.reward)   # fields stay aligned
 
 
+def test_sampling_a_pending_row_is_sampling_after_writing_it():
+  """sample(state, key, gamma, pending=row) draws bitwise the batch of sample(add(state, row),
+  key, gamma): before the buffer is full, after it wraps (the pending row then replaces the
+  oldest), and with episode ends inside the n-step windows."""
+  buf = make_buffer(capacity=12, num_envs=3, obs_size=2, action_size=1, batch_size=12, n_step=3)
+  state = buf.init()
+  rng = np.random.default_rng(0)
+  for t in range(9):
+    row = dict(obs=jnp.asarray(rng.normal(size=(3, 2)), jnp.float32),
+               action=jnp.asarray(rng.normal(size=(3, 1)), jnp.float32),
+               reward=jnp.asarray(rng.normal(size=3), jnp.float32),
+               next_obs=jnp.asarray(rng.normal(size=(3, 2)), jnp.float32),
+               terminated=jnp.asarray(rng.random(3) < 0.2, jnp.float32),
+               done=jnp.asarray(rng.random(3) < 0.3, jnp.float32))
+    for i in range(4):
+      key, gamma = jax.random.PRNGKey(10 * t + i), jnp.float32(0.9)
+      overlaid = buf.sample(state, key, gamma, pending=row)
+      written = buf.sample(buf.add(state, row), key, gamma)
+      for a, b in zip(overlaid, written):
+        np.testing.assert_array_equal(a, b)
+    state = buf.add(state, row)
+  assert int(state.count) == 4   # it wrapped: 9 rows into 4
+
+
 def test_n_step_return_stops_at_episode_end():
   gamma = 0.5
   buf = make_buffer(capacity=10, num_envs=1, obs_size=1, action_size=1, batch_size=10, n_step=3)
