@@ -241,7 +241,10 @@ def _use_compile_cache(path: str | None) -> None:
     return
   import jax
   if path == "off":
-    jax.config.update("jax_enable_compilation_cache", False)
+    try:
+      jax.config.update("jax_enable_compilation_cache", False)
+    except (AttributeError, ValueError):   # a jax without the switch: at least set no folder
+      pass
     return
   path = os.path.abspath(os.path.expanduser(path))
   if os.path.exists(path) and not os.path.isdir(path):

@@ -63,6 +63,7 @@ def on_gpu_stream(fn: Callable, stream: int) -> Callable:
 
   return call
 
+
 def _eval_metrics(ret, speed_sum, task_vel_sum, length):
   n = ret.shape[0]
   stderr = jnp.std(ret, ddof=1) / jnp.sqrt(n) if n > 1 else jnp.zeros(())
@@ -177,7 +178,8 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
   def add_after(buffer_state, row: dict, metrics) -> BufferState:
     """Writes ``row`` once the updates have read the buffer: each written value depends on
     their critic loss (times 0, NaN and inf mapped to finite first), so XLA must order the
-    updates' reads before the write and can write the arrays in place."""
+    updates' reads before the write and can write the arrays in place. Adding that 0 leaves
+    every value as it was (a -0.0 becomes +0.0)."""
     after = 0.0 * jnp.nan_to_num(jnp.sum(metrics["critic_loss"]))
     return buffer.add(buffer_state, {k: v + after.astype(v.dtype) for k, v in row.items()})
 
@@ -247,7 +249,7 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
       # the two may run side by side on a GPU). Either way the transitions are written after
       # the updates' reads (``add_after``), so XLA writes the buffer in place: on the CPU, with
       # the write first, it copied four of its six arrays every iteration (the ``cpu`` preset's
-      # chunk 15.7 s against 11.6 s now, the same numbers).
+      # chunk 14.2 s against 10.8 s now, the same numbers).
       learner = with_stats(state.learner, state.env_state)
       with jax.named_scope("env_step"):
         next_env_state = chunk_step(state.env_state, action)

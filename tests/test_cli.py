@@ -172,6 +172,24 @@ def test_compile_cache_default_is_the_user_cache_unless_a_setting_names_one(tmp_
   assert compile_cache_dir("/d", {"HYPERJAX_COMPILE_CACHE": "/h"}) == "/d"
 
 
+def test_compile_cache_is_on_by_default_in_the_user_cache_and_off_writes_none(tmp_path):
+  """With no setting, a run fills $XDG_CACHE_HOME/hyperjax/jax; with --compile-cache off and
+  JAX's own $JAX_COMPILATION_CACHE_DIR set, nothing is written there."""
+  env = {k: v for k, v in cli_env().items()
+         if k not in ("JAX_COMPILATION_CACHE_DIR", "HYPERJAX_COMPILE_CACHE")}
+  env.update(XDG_CACHE_HOME=str(tmp_path / "xdg"), JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0")
+  args = [sys.executable, "-m", "hyperjax", "pretrain", *POINT, "--steps", "6400"]
+  proc = subprocess.run(args + ["--out", str(tmp_path / "a")], env=env, capture_output=True,
+                        text=True, timeout=300)
+  assert_ok(proc)
+  assert os.listdir(tmp_path / "xdg" / "hyperjax" / "jax")
+  env["JAX_COMPILATION_CACHE_DIR"] = str(tmp_path / "jax-own")
+  proc = subprocess.run(args + ["--out", str(tmp_path / "b"), "--compile-cache", "off"], env=env,
+                        capture_output=True, text=True, timeout=300)
+  assert_ok(proc)
+  assert not os.path.exists(tmp_path / "jax-own") or not os.listdir(tmp_path / "jax-own")
+
+
 def test_target_return_stops_the_run_after_the_chunk_that_reached_it(workspace, tmp_path):
   """--target-return -1000 is reached by the first evaluation: the run stops after chunk 1, its
   rows are the full run's first rows, and the final evaluation is at chunk 1's end."""
