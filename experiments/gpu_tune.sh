@@ -27,8 +27,9 @@
 # The seventh session's I (16 x 2048) is the base now, and its L (I with gamma 0.99) is H.
 # COMBINE=1 then runs Z-combo: the flags of the variants that ended above REF (default: A-base's
 # final return on this machine if it ran here, else 6720, the base's (8192 envs) final eval
-# after 145 s on an H200 in the eleventh session), of each group of exclusive variants (D E K; C N S; H M) only the best (if none
-# ended above REF, the best variant's flags), for CAP_COMBO s (default CAP).
+# after 145 s on an H200 in the eleventh session), of each group of exclusive variants (D E K;
+# C N S; H M) only the best (if none ended above REF, the best variant's flags), for CAP_COMBO s
+# (default CAP).
 # EXTRA="--steps 200000000": flags added to every variant's command (the preset's 123M env
 # steps end a run at ~370 s on an H200: 365k env steps/s and the compile; a longer CAP needs
 # more steps).
@@ -67,7 +68,8 @@ VARIANTS=${VARIANTS:-A-base C-envs16384}
 run() {   # NAME CAP FLAGS...
   local name=$1 cap=$2; shift 2
   timeout $((cap + 90)) python -m hyperjax pretrain $BASE "$@" ${EXTRA:-} ${TARGET:+--target-return $TARGET} --seeds 1 --out "runs/tune-$name" \
-    --force --time-limit "$cap" --ckpt-every 0 --compile-cache "${COMPILE_CACHE:-off}" 2>&1 | grep -v cuda_timer | tee "runs/tune-$name.log"
+    --force --time-limit "$cap" --ckpt-every 0 --compile-cache "${COMPILE_CACHE:-off}" 2>&1 \
+    | grep -v cuda_timer | tee "runs/tune-$name.log"
   # Each run's log and metrics under $OUT at once: a call cut off later still returns them.
   cp "runs/tune-$name.log" "$OUT/tune-$name.log"
   cp "runs/tune-$name/metrics.csv" "$OUT/metrics-$name.csv" 2>/dev/null || true
@@ -91,8 +93,8 @@ for v in variants:
     pass
 ref = float(ref) if ref else final.get("A-base", 6720.0)
 good = [v for v in final if final[v] > ref and v != "A-base"]
-for group in (("D-fewer-upd", "E-big-batch", "K-b1024x32"), ("C-envs16384", "N-envs16384-b4096", "S-envs4096"),
-              ("H-scalar", "M-atoms51")):
+for group in (("D-fewer-upd", "E-big-batch", "K-b1024x32"),
+              ("C-envs16384", "N-envs16384-b4096", "S-envs4096"), ("H-scalar", "M-atoms51")):
   members = [v for v in good if v in group]
   while len(members) > 1:
     worst = min(members, key=final.get); members.remove(worst); good.remove(worst)

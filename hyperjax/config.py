@@ -76,8 +76,8 @@ class Config:
   env_overlap: str = _field("off", "experimental: off; delay (an iteration's gradient updates "
                             "sample the buffer as it was before that iteration's env step, so "
                             "the two are independent); stream (delay, with the env step put on a "
-                            "second GPU stream, to run beside the updates; aborts inside XLA on jax 0.11.2's GPU "
-                            "backend)")
+                            "second GPU stream, to run beside the updates; aborts inside XLA "
+                            "on jax 0.11.2's GPU backend)")
   # Traced hyperparameters (may be vmapped over).
   actor_lr: float = _field(3e-4, "Adam learning rate of the actor (LLP or HLP)", True)
   critic_lr: float = _field(3e-4, "Adam learning rate of the critics", True)

@@ -253,7 +253,6 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
       learner = with_stats(state.learner, state.env_state)
       with jax.named_scope("env_step"):
         next_env_state = chunk_step(state.env_state, action)
-      # "off" samples the new row through learn's ``pending`` (the batches of writing it first).
       row = transition(state.env_state, next_env_state, action)
       with jax.named_scope("learn"):
         learner, metrics = learn(learner, state.buffer, frozen, hp, key_updates,
