@@ -24,6 +24,8 @@
 #   Q delay:      --env-overlap delay: the updates sample the buffer from before the env step
 #   R stream:     --env-overlap stream: Q, with the env step on a second GPU stream
 #   S envs4096:   --num-envs 4096: the base before the eleventh session
+#   T stagger4:   --eval-every EVERY/4: chunks of a quarter episode, four staggered groups of eval
+#                 envs, so an eval row comes every 250 iterations instead of every 1,000
 # The seventh session's I (16 x 2048) is the base now, and its L (I with gamma 0.99) is H.
 # COMBINE=1 then runs Z-combo: the flags of the variants that ended above REF (default: A-base's
 # final return on this machine if it ran here, else 6720, the base's (8192 envs) final eval
@@ -62,6 +64,7 @@ declare -A FLAGS=(
   [Q-delay]="--env-overlap delay"
   [R-stream]="--env-overlap stream"
   [S-envs4096]="--num-envs 4096 --eval-every 4096000"   # the preset before the eleventh session
+  [T-stagger4]="--eval-every $((EVERY / 8))"
 )
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader 2>/dev/null || true
 VARIANTS=${VARIANTS:-A-base C-envs16384}

@@ -19,6 +19,8 @@ from hyperjax.modulation import MODULATIONS
 METHODS = ("hlp", "finetune", "scratch", "zeroshot", "mixture")
 PAPER_METHODS = ("hlp", "finetune", "scratch", "zeroshot")   # what --method all runs
 ENV_OVERLAPS = ("off", "delay", "stream")
+# An eval episode may span at most this many chunks (the staggered groups of eval envs).
+MAX_EVAL_GROUPS = 8
 
 
 def _field(default, doc: str, traced: bool = False):
@@ -44,8 +46,9 @@ class Config:
                     "rounded up to whole evaluation chunks")
   num_envs: int = _field(1024, "parallel training envs")
   num_eval_envs: int = _field(16, "parallel evaluation envs: episodes per eval point")
-  eval_every: int = _field(1_024_000, "env steps between evaluations (a chunk); a chunk must hold "
-                           "a full episode: eval_every >= episode_length * num_envs")
+  eval_every: int = _field(1_024_000, "env steps between evaluations (a chunk); a chunk shorter "
+                           "than an episode staggers the eval episodes: each spans several "
+                           f"chunks (at most {MAX_EVAL_GROUPS}), one ending per chunk")
   warmup_steps: int = _field(65_536, "env steps of uniform random actions before learning")
   buffer_size: int = _field(4_194_304, "replay capacity in transitions (per seed)")
   batch_size: int = _field(8192, "transitions per gradient update")
@@ -105,6 +108,13 @@ class Config:
   @property
   def iters_per_chunk(self) -> int:
     return max(self.eval_every // self.num_envs, 1)
+
+  @property
+  def eval_groups(self) -> int:
+    """Groups of ``num_eval_envs`` eval envs whose episodes are staggered by a chunk: an episode
+    spans this many chunks (1 when a chunk holds a whole episode), and one group's ends with
+    each chunk, so each chunk still gives an eval row (from the ``eval_groups``-th on)."""
+    return -(-self.episode_length // self.iters_per_chunk)
 
   @property
   def warmup_iters(self) -> int:
@@ -176,10 +186,12 @@ class Config:
         raise ValueError(f"{name} must be a finite number >= 0, got {value}")
     if not math.isfinite(self.expl_noise_min):
       raise ValueError(f"expl_noise_min must be finite, got {self.expl_noise_min}")
-    if self.iters_per_chunk < self.episode_length:
+    if self.eval_groups > MAX_EVAL_GROUPS:
+      need = -(-self.episode_length // MAX_EVAL_GROUPS) * self.num_envs
       raise ValueError(f"eval_every={self.eval_every} gives chunks of {self.iters_per_chunk} "
-                       f"iterations, shorter than an episode ({self.episode_length}); set "
-                       f"eval_every >= {self.episode_length * self.num_envs}")
+                       f"iterations: an eval episode ({self.episode_length} steps) would span "
+                       f"{self.eval_groups} chunks, more than {MAX_EVAL_GROUPS}; set "
+                       f"eval_every >= {need}")
     rows = self.buffer_size // self.num_envs
     if rows < self.n_step + 1:
       raise ValueError(f"buffer_size={self.buffer_size} is too small for {self.num_envs} envs "

@@ -20,7 +20,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hyperjax.train import make_train, eval_env_steps
+from hyperjax.train import make_train
 
 
 class NonFiniteError(RuntimeError):
@@ -231,7 +231,9 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
     state = unalias(init(keys, hparams, frozen), (keys, hparams, frozen))
   if restored is None:
     state = warmup(state, hparams, frozen)
-  steps_at = eval_env_steps(cfg)
+  groups = cfg.eval_groups
+  first_steps, per_chunk = cfg.warmup_iters * cfg.num_envs, cfg.iters_per_chunk * cfg.num_envs
+  end_steps = first_steps + start_chunk * per_chunk   # the training envs' steps so far
   total = cfg.total_steps
   rows = []
   batch = len(labels)
@@ -245,22 +247,27 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
     state, metrics = chunk_compiled(state, hparams, frozen)
     metrics = jax.device_get(metrics)
     wall = wall_offset + time.perf_counter() - t0
-    _check_finite(metrics, labels, steps_at[k + 1])
-    new_rows = _rows(labels, metrics, steps_at[k], wall)
+    end_steps = first_steps + (k + 1) * per_chunk
+    _check_finite(metrics, labels, end_steps)
+    # This chunk's eval row scores the snapshot taken when its episode started, groups - 1
+    # chunks before this one began (the first groups - 1 chunks end no episode: no row).
+    has_eval = k + 1 >= groups
+    snapshot_steps = first_steps + (k + 1 - groups) * per_chunk
+    new_rows = _rows(labels, metrics, snapshot_steps, wall) if has_eval else []
     rows += new_rows
-    if writer is not None:
+    if writer is not None and new_rows:
       writer.write(new_rows)
     if not quiet:
-      done_steps = steps_at[k + 1]
       elapsed = max(time.perf_counter() - t_loop, 1e-9)
-      rate = (done_steps - steps_at[start_chunk]) * batch / elapsed
+      rate = (end_steps - first_steps - start_chunk * per_chunk) * batch / elapsed
       eta = (cfg.num_chunks - k - 1) * elapsed / (k + 1 - start_chunk)
       ret = np.asarray(metrics["eval_return"])
-      log(f"[{title}] chunk {k + 1}/{cfg.num_chunks}  env steps {_fmt_steps(done_steps)}"
-          f"/{_fmt_steps(total)}  {rate / 1e3:.0f}k steps/s  eval return (at "
-          f"{_fmt_steps(steps_at[k])}) {ret.mean():.1f} (min {ret.min():.1f}, max {ret.max():.1f}"
-          f" over {batch}), episode length {_mean_length(metrics)}/{cfg.episode_length}"
-          f"  ETA {eta:.0f}s")
+      evaluated = (f"eval return (at {_fmt_steps(snapshot_steps)}) {ret.mean():.1f} (min "
+                   f"{ret.min():.1f}, max {ret.max():.1f} over {batch}), episode length "
+                   f"{_mean_length(metrics)}/{cfg.episode_length}" if has_eval else
+                   f"first eval episode ends with chunk {groups}")
+      log(f"[{title}] chunk {k + 1}/{cfg.num_chunks}  env steps {_fmt_steps(end_steps)}"
+          f"/{_fmt_steps(total)}  {rate / 1e3:.0f}k steps/s  {evaluated}  ETA {eta:.0f}s")
       sys.stdout.flush()
     if ckpt_dir and ckpt_every > 0 and (k + 1) % ckpt_every == 0 and k + 1 < cfg.num_chunks:
       checkpoint.save_state(ckpt_dir, k + 1, state, dict(
@@ -270,22 +277,22 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
       on_chunk(k, state)
     if k + 1 == cfg.num_chunks:
       break
-    mean_return = float(np.mean(np.asarray(metrics["eval_return"])))
-    if target_return is not None and mean_return >= target_return:
-      steps_at = steps_at[: k + 2]
+    # In float64, as from the rows' values: a float32 mean can round below a target taken
+    # from them.
+    mean_return = float(np.mean(np.asarray(metrics["eval_return"], np.float64)))
+    if target_return is not None and has_eval and mean_return >= target_return:
       log(f"[{title}] target return {target_return:g} reached: mean eval return {mean_return:.1f} "
-          f"at {_fmt_steps(steps_at[k])} env steps, known after {wall:.1f}s; stopping at "
-          f"{_fmt_steps(steps_at[-1])} env steps")
+          f"at {_fmt_steps(snapshot_steps)} env steps, known after {wall:.1f}s; stopping at "
+          f"{_fmt_steps(end_steps)} env steps")
       break
     if time_limit_s is not None and time.perf_counter() - t0 > time_limit_s:
-      steps_at = steps_at[: k + 2]
       log(f"[{title}] time limit of {time_limit_s:.0f}s reached after chunk {k + 1}: stopping at "
-          f"{_fmt_steps(steps_at[-1])} env steps")
+          f"{_fmt_steps(end_steps)} env steps")
       break
   final = jax.device_get(evaluate(state, hparams, frozen))
   jax.block_until_ready(state)
   wall = wall_offset + time.perf_counter() - t0
-  final_rows = _rows(labels, final, steps_at[-1], wall)
+  final_rows = _rows(labels, final, end_steps, wall)
   rows += final_rows
   if writer is not None:
     writer.write(final_rows)

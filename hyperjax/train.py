@@ -8,9 +8,14 @@ many seeds, traced hyperparameters and task directions as one program. The CLI d
 
 Evaluation costs no extra sequential steps: ``num_eval_envs`` eval envs are stepped in the same
 batched env step as the training envs, acting deterministically with a snapshot of the policy
-taken at the start of the chunk; each runs one full episode per chunk (a chunk is at least one
-episode long) from its own fixed initial state, drawn at init. So the eval row of chunk k scores the policy after k chunks of learning, the first
-row is the jump-start (untrained or transferred policy) and ``evaluate`` scores the final policy.
+taken at the start of the chunk; each runs one full episode from its own fixed initial state,
+drawn at init. When a chunk holds a whole episode, the eval row of chunk k scores the policy
+after k chunks of learning, the first row is the jump-start (untrained or transferred policy)
+and ``evaluate`` scores the final policy. A chunk shorter than an episode staggers the episodes
+(``cfg.eval_groups`` = G groups of ``num_eval_envs`` envs, from the same initial states): each
+chunk starts one group's episode with a new snapshot and ends the episode started G - 1 chunks
+before, so chunk k's row scores the policy after k - G + 1 chunks and the first G - 1 chunks give
+none (``eval_valid`` is False). Rows then come G times as often, each as soon as its episode ends.
 """
 
 from __future__ import annotations
@@ -30,12 +35,21 @@ from hyperjax.normalize import update_stats
 
 
 @struct.dataclass
+class EvalState:
+  """The eval episodes in flight, one entry per group (leading axis ``cfg.eval_groups``)."""
+  policy: Any             # each group's policy snapshot, taken when its episode started
+  obs_stats: Any          # the observation statistics of that snapshot (None without obs_norm)
+  acc: dict               # return, speed and task-velocity sums, length, alive: (groups, envs)
+
+
+@struct.dataclass
 class TrainState:
   learner: LearnerState
   buffer: BufferState
-  env_state: Any          # brax State of num_envs + num_eval_envs envs
+  env_state: Any          # brax State of num_envs + eval_groups * num_eval_envs envs
   key: jax.Array
   iteration: jax.Array    # env iterations done (warm-up included)
+  evaluation: EvalState
 
 
 class Trainer(NamedTuple):
@@ -138,7 +152,8 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
   """Closes over the static config, the (single, unbatched) env and the policy.
   ``static_delay``, ``presample``: see ``make_learn`` (False keeps the ``lax.cond`` schedule /
   the per-update sampling; None: ``cfg.presample``)."""
-  num_envs, num_eval = cfg.num_envs, cfg.num_eval_envs
+  num_envs, num_eval, groups = cfg.num_envs, cfg.num_eval_envs, cfg.eval_groups
+  num_eval_all = groups * num_eval
   obs_size, action_size = env.observation_size, env.action_size
   buffer = make_buffer(cfg.buffer_size, num_envs, obs_size, action_size, cfg.batch_size,
                        cfg.n_step)
@@ -154,10 +169,19 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
   def init(key, hp: HParams, frozen) -> TrainState:
     key, key_env, key_policy, key_critic = jax.random.split(key, 4)
     env_state = reset_fn(jax.random.split(key_env, num_envs + num_eval), hp.task)
+    if groups > 1:   # every group of eval envs starts its episodes from the same first states
+      env_state = jax.tree.map(
+          lambda x: jnp.concatenate([x[:num_envs]] + [x[num_envs:]] * groups), env_state)
     critic = networks.critic_init(key_critic, obs_size, action_size, cfg.critic_hidden,
                                   cfg.layer_norm, num_atoms=cfg.critic_atoms)
     learner = init_learner(key_policy, frozen, critic)
-    return TrainState(learner, buffer.init(), env_state, key, jnp.zeros((), jnp.int32))
+    stack = lambda tree: jax.tree.map(lambda x: jnp.stack([x] * groups), tree)
+    zeros = jnp.zeros((groups, num_eval))
+    evaluation = EvalState(stack(learner.policy), stack(stats_of(learner)),
+                           dict(ret=zeros, speed=zeros, task_vel=zeros, length=zeros,
+                                alive=zeros))
+    return TrainState(learner, buffer.init(), env_state, key, jnp.zeros((), jnp.int32),
+                      evaluation)
 
   def with_stats(learner, env_state):
     """The observation statistics updated with the training envs' observations before a step."""
@@ -196,7 +220,7 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
 
     def body(state, _):
       key, key_action = jax.random.split(state.key)
-      action = jax.random.uniform(key_action, (num_envs + num_eval, action_size),
+      action = jax.random.uniform(key_action, (num_envs + num_eval_all, action_size),
                                   minval=-1.0, maxval=1.0)
       next_env_state = step_fn(state.env_state, action)
       return write(state.replace(key=key), state.env_state, next_env_state, action), None
@@ -204,14 +228,22 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
     state, _ = jax.lax.scan(body, state, None, length=cfg.warmup_iters)
     return state
 
-  def reset_eval_envs(env_state):
+  def reset_eval_envs(env_state, group=None):
     """Puts the eval envs back at their own first states (drawn at init): every eval point scores
-    the policy from the same ``num_eval_envs`` initial states, and no reset is compiled here."""
+    the policy from the same ``num_eval_envs`` initial states, and no reset is compiled here.
+    ``group``: only that group's envs (a traced index; None: all)."""
     info = env_state.info
-    def back(first, current):
-      return current.at[num_envs:].set(first[num_envs:])
+    if group is None:
+      def back(first, current):
+        return current.at[num_envs:].set(first[num_envs:])
+    else:
+      mask = jnp.arange(num_eval_all) // num_eval == group
+
+      def back(first, current):
+        m = mask.reshape(mask.shape + (1,) * (current.ndim - 1))
+        return current.at[num_envs:].set(jnp.where(m, first[num_envs:], current[num_envs:]))
     pipeline_state = jax.tree.map(back, info["first_pipeline_state"], env_state.pipeline_state)
-    info = dict(info, steps=info["steps"].at[num_envs:].set(0))
+    info = dict(info, steps=back(jnp.zeros_like(info["steps"]), info["steps"]))
     if "first_task" in info:   # tasks drawn per episode (envs.multitask): back to the first too
       info["task"] = back(info["first_task"], info["task"])
     return env_state.replace(pipeline_state=pipeline_state,
@@ -223,14 +255,29 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
     frac = jnp.arange(num_envs, dtype=jnp.float32) / (num_envs - 1)
     return hp.expl_noise_min + (hp.expl_noise - hp.expl_noise_min) * frac
 
+  def eval_actions(evaluation: EvalState, frozen, obs):
+    """Each group's snapshot acting deterministically on its eval envs' observations."""
+    if groups == 1:
+      first = lambda tree: jax.tree.map(lambda x: x[0], tree)
+      return policy.apply(first(evaluation.policy), frozen, obs, first(evaluation.obs_stats))
+    act = jax.vmap(policy.apply, in_axes=(0, None, 0, 0))
+    obs = obs.reshape((groups, num_eval) + obs.shape[1:])
+    action = act(evaluation.policy, frozen, obs, evaluation.obs_stats)
+    return action.reshape((num_eval_all,) + action.shape[2:])
+
   def chunk(state: TrainState, hp: HParams, frozen):
-    """Evaluation chunk: ``iters_per_chunk`` iterations; eval envs run one episode alongside."""
+    """Evaluation chunk: ``iters_per_chunk`` iterations; eval envs run their episodes alongside
+    (one group's starts now with a snapshot of the policy, one group's ends with the chunk)."""
     key = state.key
-    env_state = reset_eval_envs(state.env_state)
-    snapshot, snapshot_stats = state.learner.policy, stats_of(state.learner)
+    done = (state.iteration - cfg.warmup_iters) // cfg.iters_per_chunk   # chunks before this
+    start, end = (0, 0) if groups == 1 else (done % groups, (done + 1) % groups)
+    env_state = reset_eval_envs(state.env_state, None if groups == 1 else start)
+    ev = state.evaluation
+    snapshot = lambda snaps, now: jax.tree.map(lambda a, x: a.at[start].set(x), snaps, now)
+    acc = {k: v.at[start].set(1.0 if k == "alive" else 0.0) for k, v in ev.acc.items()}
+    evaluation = EvalState(snapshot(ev.policy, state.learner.policy),
+                           snapshot(ev.obs_stats, stats_of(state.learner)), acc)
     std = noise_std(hp)[:, None]
-    zeros = jnp.zeros((num_eval,))
-    eval_acc = dict(ret=zeros, speed=zeros, task_vel=zeros, length=zeros, alive=zeros + 1.0)
 
     def iteration(carry, _):
       state, acc, sums = carry
@@ -240,7 +287,7 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
         action = policy.apply(state.learner.policy, frozen, obs[:num_envs],
                               stats_of(state.learner))
         action = jnp.clip(action + std * jax.random.normal(key_noise, action.shape), -1.0, 1.0)
-        eval_action = policy.apply(snapshot, frozen, obs[num_envs:], snapshot_stats)
+        eval_action = eval_actions(state.evaluation, frozen, obs[num_envs:])
         action = jnp.concatenate([action, eval_action])
       # The observation statistics take this step's observations before the updates. "off": the
       # updates sample the buffer as if this step's transitions were written (learn's
@@ -264,11 +311,12 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
 
       alive = acc["alive"]
       m = next_env_state.metrics
-      acc = dict(ret=acc["ret"] + alive * next_env_state.reward[num_envs:],
-                 speed=acc["speed"] + alive * m["speed"][num_envs:],
-                 task_vel=acc["task_vel"] + alive * m["task_velocity"][num_envs:],
+      of_eval = lambda x: x[num_envs:].reshape(groups, num_eval)
+      acc = dict(ret=acc["ret"] + alive * of_eval(next_env_state.reward),
+                 speed=acc["speed"] + alive * of_eval(m["speed"]),
+                 task_vel=acc["task_vel"] + alive * of_eval(m["task_velocity"]),
                  length=acc["length"] + alive,
-                 alive=alive * (1.0 - next_env_state.done[num_envs:]))
+                 alive=alive * (1.0 - of_eval(next_env_state.done)))
 
       sums = dict(critic_loss=sums["critic_loss"] + metrics["critic_loss"].sum(),
                   q=sums["q"] + metrics["q"].sum(),
@@ -279,12 +327,15 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
 
     zero = jnp.zeros(())
     sums = dict(critic_loss=zero, q=zero, actor_loss=zero, actor_updates=zero, train_reward=zero)
-    state = state.replace(key=key, env_state=env_state)
-    (state, acc, sums), _ = jax.lax.scan(iteration, (state, eval_acc, sums), None,
+    state = state.replace(key=key, env_state=env_state, evaluation=evaluation)
+    (state, acc, sums), _ = jax.lax.scan(iteration, (state, evaluation.acc, sums), None,
                                          length=cfg.iters_per_chunk)
+    state = state.replace(evaluation=state.evaluation.replace(acc=acc))
     n_updates = cfg.iters_per_chunk * cfg.updates_per_step
-    metrics = _eval_metrics(acc["ret"], acc["speed"], acc["task_vel"], acc["length"])
+    metrics = _eval_metrics(acc["ret"][end], acc["speed"][end], acc["task_vel"][end],
+                            acc["length"][end])
     metrics.update(
+        eval_valid=done >= groups - 1,
         critic_loss=sums["critic_loss"] / n_updates, q=sums["q"] / n_updates,
         actor_loss=sums["actor_loss"] / jnp.maximum(sums["actor_updates"], 1.0),
         train_reward=sums["train_reward"] / cfg.iters_per_chunk,
@@ -294,7 +345,8 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
 
   def evaluate(state: TrainState, hp: HParams, frozen):
     """One deterministic episode in each of the ``num_eval_envs`` eval envs (the final eval)."""
-    env_state = jax.tree.map(lambda x: x[num_envs:], reset_eval_envs(state.env_state))
+    env_state = jax.tree.map(lambda x: x[num_envs:num_envs + num_eval],
+                             reset_eval_envs(state.env_state))
     params, stats = state.learner.policy, stats_of(state.learner)
 
     def body(carry, _):
@@ -322,7 +374,9 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
 
 
 def eval_env_steps(cfg: Config) -> list[int]:
-  """Env steps (training envs) at which each eval row's policy snapshot was taken, final last."""
+  """Env steps (training envs) at which each eval row's policy snapshot was taken, final last:
+  one row per chunk from chunk ``eval_groups`` on (see the module docstring), then the final."""
   start = cfg.warmup_iters * cfg.num_envs
   per_chunk = cfg.iters_per_chunk * cfg.num_envs
-  return [start + k * per_chunk for k in range(cfg.num_chunks + 1)]
+  rows = [start + k * per_chunk for k in range(cfg.num_chunks - cfg.eval_groups + 1)]
+  return rows + [start + cfg.num_chunks * per_chunk]

@@ -17,7 +17,7 @@ from hyperjax.ddpg import make_actor_policy
 from hyperjax.envs import make_env
 from hyperjax.runner import (Compiler, lower_programs, program_memory, run_training,
                              stack_hparams, unalias)
-from hyperjax.train import make_train
+from hyperjax.train import eval_env_steps, make_train
 
 ATOL = 2e-3   # parameters are O(0.1)
 RTOL = 1e-2   # eval returns are O(100)
@@ -100,6 +100,56 @@ def test_host_loop_matches_single_call():
                              metrics["chunks"]["eval_return"][0], rtol=RTOL)
   np.testing.assert_allclose(res.rows[-1]["eval_return"], metrics["final"]["eval_return"][0],
                              rtol=RTOL)
+
+
+def test_staggered_eval_scores_the_snapshot_of_groups_minus_one_chunks_before():
+  """Chunks of half an episode: two groups of eval envs, their episodes a chunk apart. Chunk k's
+  eval is ``evaluate`` of the state at the start of chunk k - 1 (the same initial states, the
+  same policy snapshot), chunk 0 gives none, and the runner's rows say so."""
+  cfg, env, policy = _setup(steps=8_000, eval_every=1_600)   # 50 iterations, episodes of 100
+  assert (cfg.iters_per_chunk, cfg.eval_groups, cfg.num_chunks) == (50, 2, 3)
+  trainer = make_train(cfg, env, policy)
+  hp = cfg.hparams()
+  chunk, evaluate = jax.jit(trainer.chunk), jax.jit(trainer.evaluate)
+  state = jax.jit(trainer.warmup)(jax.jit(trainer.init)(jax.random.PRNGKey(5), hp, {}), hp, {})
+  assert state.env_state.obs.shape[0] == cfg.num_envs + 2 * cfg.num_eval_envs
+  starts, chunks = [], []
+  for _ in range(cfg.num_chunks):
+    starts.append(state)
+    state, metrics = chunk(state, hp, {})
+    chunks.append(jax.device_get(metrics))
+  assert [bool(m["eval_valid"]) for m in chunks] == [False, True, True]
+  for k in (1, 2):
+    expected = jax.device_get(evaluate(starts[k - 1], hp, {}))
+    for name in ("eval_return", "eval_speed", "eval_length"):
+      np.testing.assert_allclose(chunks[k][name], expected[name], rtol=1e-4, err_msg=name)
+  assert float(chunks[1]["eval_return"]) != float(chunks[2]["eval_return"])
+  np.testing.assert_allclose(chunks[1]["eval_length"], cfg.episode_length)
+
+  labels = [dict(method="pretrain", direction="any", seed=5)]
+  lines = []
+  res = run_training(cfg, env, policy, jnp.stack([jax.random.PRNGKey(5)]),
+                     stack_hparams([hp]), {}, labels, log=lines.append)
+  first = cfg.warmup_iters * cfg.num_envs
+  assert [r["env_steps"] for r in res.rows] == [first, first + 1_600, first + 4_800]
+  assert [r["env_steps"] for r in res.rows] == eval_env_steps(cfg)
+  np.testing.assert_allclose([r["eval_return"] for r in res.rows[:2]],
+                             [float(chunks[1]["eval_return"]), float(chunks[2]["eval_return"])],
+                             rtol=RTOL)
+  assert "first eval episode ends with chunk 2" in lines[1], lines
+  # a target already reached at the jump-start stops only once an episode has ended: chunk 2
+  early = run_training(cfg, env, policy, jnp.stack([jax.random.PRNGKey(5)]),
+                       stack_hparams([hp]), {}, labels, quiet=True, target_return=-1e9)
+  assert [r["env_steps"] for r in early.rows] == [first, first + 3_200]
+
+
+def test_eval_groups_are_bounded():
+  assert make_config("smoke", eval_every=3_200).eval_groups == 1
+  assert make_config("smoke", eval_every=416).eval_groups == 8   # 13 iterations, episodes of 100
+  with pytest.raises(ValueError, match=r"eval_every=384 gives chunks of 12 iterations: an eval "
+                     r"episode \(100 steps\) would span 9 chunks, more than 8; set "
+                     r"eval_every >= 416"):
+    make_config("smoke", eval_every=384)
 
 
 def test_target_return_and_time_limit_stop_after_the_chunk_and_still_evaluate():
