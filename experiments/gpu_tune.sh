@@ -26,6 +26,8 @@
 #   S envs4096:   --num-envs 4096: the base before the eleventh session
 #   T stagger4:   --eval-every EVERY/4: chunks of a quarter episode, four staggered groups of eval
 #                 envs, so an eval row comes every 250 iterations instead of every 1,000
+#   U envs16384-stagger4: C with T's staggered evaluation (an eval row every 250 iterations;
+#                 every fourth row is the row C would give, at the same time)
 # The seventh session's I (16 x 2048) is the base now, and its L (I with gamma 0.99) is H.
 # COMBINE=1 then runs Z-combo: the flags of the variants that ended above REF (default: A-base's
 # final return on this machine if it ran here, else 6720, the base's (8192 envs) final eval
@@ -65,6 +67,7 @@ declare -A FLAGS=(
   [R-stream]="--env-overlap stream"
   [S-envs4096]="--num-envs 4096 --eval-every 4096000"   # the preset before the eleventh session
   [T-stagger4]="--eval-every $((EVERY / 8))"
+  [U-envs16384-stagger4]="--num-envs $BIG --eval-every $((EVERY / 4))"
 )
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader 2>/dev/null || true
 VARIANTS=${VARIANTS:-A-base C-envs16384}
