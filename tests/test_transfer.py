@@ -132,3 +132,27 @@ def _heading(env, frozen):
     state = step(state, act(state.obs))
   v = np.asarray(state.pipeline_state[2:])
   return v / (np.linalg.norm(v) + 1e-9)
+
+
+def test_staggered_eval_of_the_hlp_acts_through_the_frozen_llp(pretrained_llp):
+  """Two groups of eval envs (chunks of half an episode): each group's HLP snapshot modulates
+  the frozen LLP. The first eval row (chunk 1's: the identity-start HLP) is the zero-shot LLP's
+  return, the second scores the HLP after one chunk of learning, and the LLP stays bitwise."""
+  llp_cfg, frozen = pretrained_llp
+  base = dict(env="point", steps=8_000, eval_every=1_600, actor_hidden=llp_cfg.actor_hidden,
+              layer_norm=llp_cfg.layer_norm, obs_norm=llp_cfg.obs_norm, direction="-x")
+  cfg = make_config("smoke", method="hlp", **base)
+  assert cfg.eval_groups == 2
+  zs_cfg = make_config("smoke", method="zeroshot", **base)
+  env = make_env("point", None, cfg.episode_length)
+  zs_trainer = make_train(zs_cfg, env, make_policy(zs_cfg, llp_cfg, 4, 2))
+  key, hp = jax.random.PRNGKey(3), cfg.hparams()
+  frozen_copy = jax.tree.map(np.array, frozen)
+  zs = jax.jit(lambda k: zs_trainer.evaluate(zs_trainer.init(k, hp, frozen), hp, frozen))(key)
+  trainer = make_train(cfg, env, make_policy(cfg, llp_cfg, 4, 2))
+  _, metrics = jax.jit(trainer.train)(key, hp, frozen)
+  chunks = jax.device_get(metrics["chunks"])
+  assert chunks["eval_valid"].tolist() == [False, True, True]
+  np.testing.assert_allclose(chunks["eval_return"][1], zs["eval_return"], rtol=1e-4, atol=1e-3)
+  assert abs(float(chunks["eval_return"][2]) - float(zs["eval_return"])) > 1e-2
+  jax.tree.map(np.testing.assert_array_equal, frozen, frozen_copy)
