@@ -143,6 +143,21 @@ def test_staggered_eval_scores_the_snapshot_of_groups_minus_one_chunks_before():
   assert [r["env_steps"] for r in early.rows] == [first, first + 3_200]
 
 
+def test_staggered_eval_leaves_training_bitwise_unchanged():
+  """Four eval groups (chunks of a quarter episode) against one: the eval envs ride in the same
+  batched env step but touch nothing the learner sees, and the PRNG keys follow iterations, not
+  chunks, so the learned state and the final evaluation are bitwise those of one group."""
+  runs = {}
+  for every in (3_200, 800):
+    cfg, env, policy = _setup(steps=9_600, eval_every=every)
+    state, metrics = jax.jit(make_train(cfg, env, policy).train)(jax.random.PRNGKey(0),
+                                                                 cfg.hparams(), {})
+    runs[cfg.eval_groups] = (state, metrics)
+  assert sorted(runs) == [1, 4]
+  chex.assert_trees_all_equal(runs[4][0].learner, runs[1][0].learner)
+  chex.assert_trees_all_equal(runs[4][1]["final"], runs[1][1]["final"])
+
+
 def test_eval_groups_are_bounded():
   assert make_config("smoke", eval_every=3_200).eval_groups == 1
   assert make_config("smoke", eval_every=416).eval_groups == 8   # 13 iterations, episodes of 100
