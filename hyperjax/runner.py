@@ -240,7 +240,8 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
   if not quiet:
     log(f"[{title}] {batch} run(s) in one program: {cfg.num_chunks} chunks x "
         f"{cfg.iters_per_chunk} iterations x {cfg.num_envs} envs = {_fmt_steps(total)} env steps "
-        f"each; programs compiled {'beforehand, with the others, ' if ahead else ''}in "
+        f"each{_fmt_groups(groups)}; programs compiled "
+        f"{'beforehand, with the others, ' if ahead else ''}in "
         f"{compile_s:.1f}s{_fmt_memory(programs.memory)}")
   t_loop = time.perf_counter()
   for k in range(start_chunk, cfg.num_chunks):
@@ -302,6 +303,13 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
         f"(min {ret.min():.1f}, max {ret.max():.1f} over {batch}), episode length "
         f"{_mean_length(final)}/{cfg.episode_length}")
   return RunResult(state, rows, final, wall, compile_s, programs.memory)
+
+
+def _fmt_groups(groups: int) -> str:
+  if groups == 1:
+    return ""
+  return (f", eval episodes staggered over {groups} chunks ({groups} groups of eval envs; a row "
+          f"per chunk from chunk {groups} on)")
 
 
 def _mean_length(metrics) -> str:

@@ -136,6 +136,7 @@ def test_staggered_eval_scores_the_snapshot_of_groups_minus_one_chunks_before():
   np.testing.assert_allclose([r["eval_return"] for r in res.rows[:2]],
                              [float(chunks[1]["eval_return"]), float(chunks[2]["eval_return"])],
                              rtol=RTOL)
+  assert "eval episodes staggered over 2 chunks" in lines[0], lines
   assert "first eval episode ends with chunk 2" in lines[1], lines
   # a target already reached at the jump-start stops only once an episode has ended: chunk 2
   early = run_training(cfg, env, policy, jnp.stack([jax.random.PRNGKey(5)]),
