@@ -24,7 +24,7 @@
 #   Q delay:      --env-overlap delay: the updates sample the buffer from before the env step
 #   R stream:     --env-overlap stream: Q, with the env step on a second GPU stream
 #   S envs4096:   --num-envs 4096: the base before the eleventh session
-#   T stagger4:   --eval-every EVERY/4: chunks of a quarter episode, four staggered groups of eval
+#   T stagger4:   --eval-every 2048000: chunks of a quarter episode, four staggered groups of eval
 #                 envs, so an eval row comes every 250 iterations instead of every 1,000
 #   U envs16384-stagger4: C with T's staggered evaluation (an eval row every 250 iterations;
 #                 every fourth row is the row C would give, at the same time)

@@ -294,9 +294,9 @@ PRESETS = {
     # iteration), and its first run, seed 1, passed 6,000 at 279.0 s ("Tenth GPU session").
     # 8192 envs (was 4096 until the eleventh session): an iteration took 12.9 ms on an H200
     # against 11.7 ms (the same session's probe of 4096 envs, same card), so 637k env steps/s
-    # against 350k, and its first run (seed 0) passed 6,000
-    # at 143.6 s and 65.7M env steps, where the 4096-env preset's seed 0 needed 241.5 s and 73.9M
-    # (1 seed each, H200; "Eleventh GPU session").
+    # against 350k, and its first run (seed 0) passed 6,000 at 143.6 s and 65.7M env steps,
+    # where the 4096-env preset's seed 0 needed 241.5 s and 73.9M (1 seed each, H200; "Eleventh
+    # GPU session").
     "fast": dict(steps=122_880_000, num_envs=8192, num_eval_envs=16, episode_length=1000,
                  eval_every=8_192_000, warmup_steps=204_800, buffer_size=8_388_608,
                  batch_size=2048, updates_per_step=16, policy_delay=2, n_step=3,

@@ -20,7 +20,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hyperjax.train import make_train
+from hyperjax.train import chunk_start_steps, make_train
 
 
 class NonFiniteError(RuntimeError):
@@ -232,8 +232,7 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
   if restored is None:
     state = warmup(state, hparams, frozen)
   groups = cfg.eval_groups
-  first_steps, per_chunk = cfg.warmup_iters * cfg.num_envs, cfg.iters_per_chunk * cfg.num_envs
-  end_steps = first_steps + start_chunk * per_chunk   # the training envs' steps so far
+  end_steps = chunk_start_steps(cfg, start_chunk)   # the training envs' steps so far
   total = cfg.total_steps
   rows = []
   batch = len(labels)
@@ -248,19 +247,19 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
     state, metrics = chunk_compiled(state, hparams, frozen)
     metrics = jax.device_get(metrics)
     wall = wall_offset + time.perf_counter() - t0
-    end_steps = first_steps + (k + 1) * per_chunk
+    end_steps = chunk_start_steps(cfg, k + 1)
     _check_finite(metrics, labels, end_steps)
     # This chunk's eval row scores the snapshot taken when its episode started, groups - 1
     # chunks before this one began (the first groups - 1 chunks end no episode: no row).
     has_eval = k + 1 >= groups
-    snapshot_steps = first_steps + (k + 1 - groups) * per_chunk
+    snapshot_steps = chunk_start_steps(cfg, k + 1 - groups)
     new_rows = _rows(labels, metrics, snapshot_steps, wall) if has_eval else []
     rows += new_rows
     if writer is not None and new_rows:
       writer.write(new_rows)
     if not quiet:
       elapsed = max(time.perf_counter() - t_loop, 1e-9)
-      rate = (end_steps - first_steps - start_chunk * per_chunk) * batch / elapsed
+      rate = (end_steps - chunk_start_steps(cfg, start_chunk)) * batch / elapsed
       eta = (cfg.num_chunks - k - 1) * elapsed / (k + 1 - start_chunk)
       ret = np.asarray(metrics["eval_return"])
       evaluated = (f"eval return (at {_fmt_steps(snapshot_steps)}) {ret.mean():.1f} (min "

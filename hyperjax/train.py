@@ -257,7 +257,7 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
 
   def eval_actions(evaluation: EvalState, frozen, obs):
     """Each group's snapshot acting deterministically on its eval envs' observations."""
-    if groups == 1:
+    if groups == 1:   # the one snapshot as it is: no vmap over a size-1 axis in the program
       first = lambda tree: jax.tree.map(lambda x: x[0], tree)
       return policy.apply(first(evaluation.policy), frozen, obs, first(evaluation.obs_stats))
     act = jax.vmap(policy.apply, in_axes=(0, None, 0, 0))
@@ -269,8 +269,8 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
     """Evaluation chunk: ``iters_per_chunk`` iterations; eval envs run their episodes alongside
     (one group's starts now with a snapshot of the policy, one group's ends with the chunk)."""
     key = state.key
-    done = (state.iteration - cfg.warmup_iters) // cfg.iters_per_chunk   # chunks before this
-    start, end = (0, 0) if groups == 1 else (done % groups, (done + 1) % groups)
+    chunks_done = (state.iteration - cfg.warmup_iters) // cfg.iters_per_chunk
+    start, end = (0, 0) if groups == 1 else (chunks_done % groups, (chunks_done + 1) % groups)
     env_state = reset_eval_envs(state.env_state, None if groups == 1 else start)
     ev = state.evaluation
     snapshot = lambda snaps, now: jax.tree.map(lambda a, x: a.at[start].set(x), snaps, now)
@@ -280,7 +280,7 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
     std = noise_std(hp)[:, None]
 
     def iteration(carry, _):
-      state, acc, sums = carry
+      state, sums = carry
       key, key_noise, key_updates = jax.random.split(state.key, 3)
       obs = state.env_state.obs
       with jax.named_scope("act"):
@@ -309,7 +309,7 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
       state = state.replace(key=key, learner=learner, buffer=buffer_state,
                             env_state=next_env_state, iteration=state.iteration + 1)
 
-      alive = acc["alive"]
+      acc, alive = state.evaluation.acc, state.evaluation.acc["alive"]
       m = next_env_state.metrics
       of_eval = lambda x: x[num_envs:].reshape(groups, num_eval)
       acc = dict(ret=acc["ret"] + alive * of_eval(next_env_state.reward),
@@ -317,25 +317,25 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
                  task_vel=acc["task_vel"] + alive * of_eval(m["task_velocity"]),
                  length=acc["length"] + alive,
                  alive=alive * (1.0 - of_eval(next_env_state.done)))
+      state = state.replace(evaluation=state.evaluation.replace(acc=acc))
 
       sums = dict(critic_loss=sums["critic_loss"] + metrics["critic_loss"].sum(),
                   q=sums["q"] + metrics["q"].sum(),
                   actor_loss=sums["actor_loss"] + metrics["actor_loss"].sum(),
                   actor_updates=sums["actor_updates"] + metrics["actor_updates"].sum(),
                   train_reward=sums["train_reward"] + next_env_state.reward[:num_envs].mean())
-      return (state, acc, sums), None
+      return (state, sums), None
 
     zero = jnp.zeros(())
     sums = dict(critic_loss=zero, q=zero, actor_loss=zero, actor_updates=zero, train_reward=zero)
     state = state.replace(key=key, env_state=env_state, evaluation=evaluation)
-    (state, acc, sums), _ = jax.lax.scan(iteration, (state, evaluation.acc, sums), None,
-                                         length=cfg.iters_per_chunk)
-    state = state.replace(evaluation=state.evaluation.replace(acc=acc))
+    (state, sums), _ = jax.lax.scan(iteration, (state, sums), None, length=cfg.iters_per_chunk)
+    acc = state.evaluation.acc
     n_updates = cfg.iters_per_chunk * cfg.updates_per_step
     metrics = _eval_metrics(acc["ret"][end], acc["speed"][end], acc["task_vel"][end],
                             acc["length"][end])
     metrics.update(
-        eval_valid=done >= groups - 1,
+        eval_valid=chunks_done >= groups - 1,
         critic_loss=sums["critic_loss"] / n_updates, q=sums["q"] / n_updates,
         actor_loss=sums["actor_loss"] / jnp.maximum(sums["actor_updates"], 1.0),
         train_reward=sums["train_reward"] / cfg.iters_per_chunk,
@@ -373,10 +373,13 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
   return Trainer(init, warmup, chunk, evaluate, train)
 
 
+def chunk_start_steps(cfg: Config, k: int) -> int:
+  """Env steps (training envs) done when chunk ``k`` starts (= when chunk k - 1 ends)."""
+  return (cfg.warmup_iters + k * cfg.iters_per_chunk) * cfg.num_envs
+
+
 def eval_env_steps(cfg: Config) -> list[int]:
   """Env steps (training envs) at which each eval row's policy snapshot was taken, final last:
   one row per chunk from chunk ``eval_groups`` on (see the module docstring), then the final."""
-  start = cfg.warmup_iters * cfg.num_envs
-  per_chunk = cfg.iters_per_chunk * cfg.num_envs
-  rows = [start + k * per_chunk for k in range(cfg.num_chunks - cfg.eval_groups + 1)]
-  return rows + [start + cfg.num_chunks * per_chunk]
+  rows = [chunk_start_steps(cfg, k) for k in range(cfg.num_chunks - cfg.eval_groups + 1)]
+  return rows + [chunk_start_steps(cfg, cfg.num_chunks)]
