@@ -4,10 +4,13 @@
 # included), one after the other on one card; a table of the final eval return, env steps and
 # throughput comes last. The predictions are written in BENCHMARKS.md before the run.
 #   A base:       PRESET=fast as it is: since the eighth session C51 critics (101 atoms over
-#                 [-1000, 1000]) and gamma 0.99, 16 updates at batch 2048 per step of 8192 envs
-#                 (4096 until the eleventh session, whose C envs8192 made it the base).
+#                 [-1000, 1000]) and gamma 0.99, 16 updates at batch 2048 per step of 16384
+#                 envs in chunks of a quarter episode, four staggered groups of eval envs (since
+#                 the sixteenth session, whose U made it the base; 8192 envs in whole-episode
+#                 chunks from the eleventh, 4096 before).
 #   B bf16:       --critic-dtype bfloat16 (critics' matmuls in bf16, f32 accumulation)
-#   C envs16384:  --num-envs 16384: twice the data per iteration, half the replay ratio
+#   C envs16384:  --num-envs 16384 --eval-every 16384000: until the sixteenth session twice the
+#                 base's data per iteration; since then the base in whole-episode chunks
 #   D fewer-upd:  --updates-per-step 4 --batch-size 16384: twice the samples, a quarter the updates
 #   E big-batch:  --updates-per-step 2 --batch-size 32768: twice the samples, 1/8 the updates
 #   F gamma97:    --gamma 0.97 over [-500, 500]: C51 with the earlier discount (the eighth
@@ -24,19 +27,27 @@
 #   Q delay:      --env-overlap delay: the updates sample the buffer from before the env step
 #   R stream:     --env-overlap stream: Q, with the env step on a second GPU stream
 #   S envs4096:   --num-envs 4096: the base before the eleventh session
-#   T stagger4:   --eval-every 2048000: chunks of a quarter episode, four staggered groups of eval
-#                 envs, so an eval row comes every 250 iterations instead of every 1,000
+#   T stagger4:   --num-envs 8192 --eval-every 2048000: the base of the eleventh to fifteenth
+#                 sessions with chunks of a quarter episode, four staggered groups of eval envs
+#                 (an eval row every 250 iterations instead of every 1,000)
 #   U envs16384-stagger4: C with T's staggered evaluation (an eval row every 250 iterations;
-#                 every fourth row is the row C would give, at the same time)
+#                 every fourth row is the row C would give, at the same time): the base since
+#                 the sixteenth session
+#   V envs8192:   --num-envs 8192 --eval-every 8192000: the base of the eleventh to fifteenth
+#   W envs32768:  --num-envs 32768 --eval-every 8192000: twice the base's data per iteration,
+#                 half its replay ratio, the same staggered evaluation
+#   X envs32768-buf16M: W with --buffer-size 16777216: the 512 iterations of history the base
+#                 keeps (W's 8.4M transitions hold 256 of 32768 envs)
 # The seventh session's I (16 x 2048) is the base now, and its L (I with gamma 0.99) is H.
 # COMBINE=1 then runs Z-combo: the flags of the variants that ended above REF (default: A-base's
 # final return on this machine if it ran here, else 6720, the base's (8192 envs) final eval
 # after 145 s on an H200 in the eleventh session), of each group of exclusive variants (D E K;
-# C N S; H M) only the best (if none ended above REF, the best variant's flags), for CAP_COMBO s
-# (default CAP).
-# EXTRA="--steps 200000000": flags added to every variant's command (the preset's 123M env
-# steps end a run at ~370 s on an H200: 365k env steps/s and the compile; a longer CAP needs
-# more steps).
+# C N S T U V W X; H M) only the best (if none ended above REF, the best variant's flags), for
+# CAP_COMBO s (default CAP).
+# EXTRA="--steps 200000000": flags added to every variant's command, after the script's own
+# `--seeds 1`, so EXTRA="--seeds 4" runs 4 vmapped seeds (the table then shows their mean; until
+# the sixteenth session `--seeds 1` came last and won). The preset's 123M env steps end a run
+# at ~150 s on an H100 (1.02M env steps/s and the compile); a longer CAP needs more steps.
 # TARGET=6000: each run also stops once its eval return reaches TARGET (--target-return), which
 # leaves time for the next variant.
 # COMPILE_CACHE=DIR: the runs use JAX's compilation cache in DIR (default off: every run compiles
@@ -46,9 +57,11 @@ set -u
 export PYTHONWARNINGS=ignore PYTHONUNBUFFERED=1
 OUT=${OUT:-runs/gpu-out}; mkdir -p "$OUT" runs
 if [ "${TINY:-0}" = 1 ]; then
-  BASE="--preset smoke --env point"; CAP=${CAP:-10}; BIG=64; EVERY=6400; BATCH=256; HUGE=512
+  BASE="--preset smoke --env point"; CAP=${CAP:-10}; BIG=64; MID=32; EVERY=6400; BATCH=256
+  HUGE=512; BUF=32768
 else
-  BASE="--preset fast"; CAP=${CAP:-240}; BIG=16384; EVERY=16384000; BATCH=16384; HUGE=32768
+  BASE="--preset fast"; CAP=${CAP:-240}; BIG=16384; MID=8192; EVERY=16384000; BATCH=16384
+  HUGE=32768; BUF=8388608
 fi
 declare -A FLAGS=(
   [A-base]=""
@@ -66,14 +79,19 @@ declare -A FLAGS=(
   [Q-delay]="--env-overlap delay"
   [R-stream]="--env-overlap stream"
   [S-envs4096]="--num-envs 4096 --eval-every 4096000"   # the preset before the eleventh session
-  [T-stagger4]="--eval-every $((EVERY / 8))"
+  [T-stagger4]="--num-envs $MID --eval-every $((EVERY / 8))"
   [U-envs16384-stagger4]="--num-envs $BIG --eval-every $((EVERY / 4))"
+  [V-envs8192]="--num-envs $MID --eval-every $((EVERY / 2))"   # the base of sessions 11-15
+  [W-envs32768]="--num-envs $((BIG * 2)) --eval-every $((EVERY / 2))"
+  [X-envs32768-buf16M]="--num-envs $((BIG * 2)) --eval-every $((EVERY / 2))
+                        --buffer-size $((BUF * 2))"
 )
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader 2>/dev/null || true
 VARIANTS=${VARIANTS:-A-base C-envs16384}
 run() {   # NAME CAP FLAGS...
   local name=$1 cap=$2; shift 2
-  timeout $((cap + 90)) python -m hyperjax pretrain $BASE "$@" ${EXTRA:-} ${TARGET:+--target-return $TARGET} --seeds 1 --out "runs/tune-$name" \
+  timeout $((cap + 90)) python -m hyperjax pretrain $BASE "$@" --seeds 1 ${EXTRA:-} \
+    ${TARGET:+--target-return $TARGET} --out "runs/tune-$name" \
     --force --time-limit "$cap" --ckpt-every 0 --compile-cache "${COMPILE_CACHE:-off}" 2>&1 \
     | grep -v cuda_timer | tee "runs/tune-$name.log"
   # Each run's log and metrics under $OUT at once: a call cut off later still returns them.
@@ -94,13 +112,17 @@ ref, variants = sys.argv[1], sys.argv[2:]
 final = {}
 for v in variants:
   try:
-    final[v] = float(list(csv.DictReader(open(f"runs/tune-{v}/metrics.csv")))[-1]["eval_return"])
+    rows = list(csv.DictReader(open(f"runs/tune-{v}/metrics.csv")))
+    last = [float(r["eval_return"]) for r in rows if r["env_steps"] == rows[-1]["env_steps"]]
+    final[v] = sum(last) / len(last)   # the mean over the seeds (EXTRA="--seeds n")
   except (OSError, IndexError):
     pass
 ref = float(ref) if ref else final.get("A-base", 6720.0)
 good = [v for v in final if final[v] > ref and v != "A-base"]
 for group in (("D-fewer-upd", "E-big-batch", "K-b1024x32"),
-              ("C-envs16384", "N-envs16384-b4096", "S-envs4096"), ("H-scalar", "M-atoms51")):
+              ("C-envs16384", "N-envs16384-b4096", "S-envs4096", "T-stagger4",
+               "U-envs16384-stagger4", "V-envs8192", "W-envs32768", "X-envs32768-buf16M"),
+              ("H-scalar", "M-atoms51")):
   members = [v for v in good if v in group]
   while len(members) > 1:
     worst = min(members, key=final.get); members.remove(worst); good.remove(worst)
@@ -123,10 +145,17 @@ print(f"| variant | env steps | final eval return | best eval return | final eva
 print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
 for v in variants:
   try:
-    rows = list(csv.DictReader(open(f"runs/tune-{v}/metrics.csv")))
+    seed_rows = list(csv.DictReader(open(f"runs/tune-{v}/metrics.csv")))
     log = open(f"runs/tune-{v}.log").read()
   except OSError:
     print(f"| {v} | not run | | | | | | | |"); continue
+  # One row per eval point: the mean over the seeds (EXTRA="--seeds n"), the latest wall time.
+  points = {}
+  for r in seed_rows:
+    points.setdefault(int(r["env_steps"]), []).append(r)
+  rows = [{"env_steps": n, "wall_s": max(float(r["wall_s"]) for r in rs),
+           **{k: sum(float(r[k]) for r in rs) / len(rs) for k in ("eval_return", "eval_length")}}
+          for n, rs in sorted(points.items())]
   rates = re.findall(r"(\d+)k steps/s", log)
   comp = re.search(r"compile ([\d.]+)s\)", log)
   ret = [float(r["eval_return"]) for r in rows]

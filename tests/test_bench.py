@@ -352,9 +352,12 @@ def test_episode_ends_on_a_point_run_and_its_errors(tmp_path):
 
 def test_gpu_tune_tiny_runs_variants_then_combines_the_ones_above_the_reference(tmp_path):
   """experiments/gpu_tune.sh at CPU scale: a table row per variant, and COMBINE's pick (the base
-  never counts; REF below every run keeps them all) with the flags it ran."""
+  never counts; REF below every run keeps them all) with the flags it ran. EXTRA's --seeds wins
+  over the script's own --seeds 1 (it came last until the sixteenth session, and a GPU call
+  meant for 4 seeds ran one)."""
   env = dict(os.environ, JAX_PLATFORMS="cpu", PYTHONWARNINGS="ignore", TINY="1", CAP="3",
              OUT=str(tmp_path / "out"), VARIANTS="A-base F-gamma97", COMBINE="1", REF="-1e9",
+             EXTRA="--seeds 2",
              PATH=os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", ""))
   work = tmp_path / "work"
   work.mkdir()
@@ -364,6 +367,7 @@ def test_gpu_tune_tiny_runs_variants_then_combines_the_ones_above_the_reference(
                         timeout=300)
   assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
   assert "COMBINE: F-gamma97" in proc.stdout
+  assert proc.stdout.count("[pretrain] 2 run(s) in one program") == 3
   assert (tmp_path / "out" / "tune-combo-flags.txt").read_text().split() == [
       "Z-combo", "flags:", "--gamma", "0.97", "--critic-v-min", "-500", "--critic-v-max", "500"]
   table = (tmp_path / "out" / "tune.md").read_text().splitlines()
