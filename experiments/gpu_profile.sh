@@ -15,7 +15,7 @@ HERE=$(cd "$(dirname "$0")" && pwd)
 if [ "${TINY:-0}" = 1 ]; then
   SHORT="--preset smoke --env point"
 else
-  SHORT="--preset fast --episode-length 100 --eval-every 819200"
+  SHORT="--preset fast --episode-length 100 --eval-every 1638400"   # 100 iterations of 16384 envs
 fi
 FLAG=$(cd "$HERE/.." && python -c 'from hyperjax.cli import FAST_COMPILE_XLA_FLAG; print(FAST_COMPILE_XLA_FLAG)') \
   || { echo "gpu_profile.sh: cannot import hyperjax" >&2; exit 2; }

@@ -297,8 +297,13 @@ PRESETS = {
     # against 350k, and its first run (seed 0) passed 6,000 at 143.6 s and 65.7M env steps,
     # where the 4096-env preset's seed 0 needed 241.5 s and 73.9M (1 seed each, H200; "Eleventh
     # GPU session").
-    "fast": dict(steps=122_880_000, num_envs=8192, num_eval_envs=16, episode_length=1000,
-                 eval_every=8_192_000, warmup_steps=204_800, buffer_size=8_388_608,
+    # 16384 envs and chunks of a quarter episode, four staggered groups of eval envs (were 8192
+    # envs and whole-episode chunks until the sixteenth GPU session): side by side on one H100,
+    # seed 0, it passed 6,000 after 120.2 s (compile included) at 1,023k env steps/s, where 8192
+    # envs with the same staggered evaluation needed 159.5 s at 610k, both at 73.9M env steps;
+    # seed 1 passed at 139.7 s ("Sixteenth GPU session").
+    "fast": dict(steps=122_880_000, num_envs=16_384, num_eval_envs=16, episode_length=1000,
+                 eval_every=4_096_000, warmup_steps=204_800, buffer_size=8_388_608,
                  batch_size=2048, updates_per_step=16, policy_delay=2, n_step=3,
                  obs_norm=True, layer_norm=True, actor_hidden=(256, 256),
                  critic_hidden=(512, 512), critic_atoms=101, critic_v_min=-1000.0,

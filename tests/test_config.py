@@ -3,14 +3,18 @@ budget and plain twin-critic DDPG; the traced hyperparameters are what vmap swee
 
 import pytest
 
-from hyperjax.config import PRESETS, TRACED_FIELDS, TRANSFER_OVERRIDES, make_config
+from hyperjax.config import (MAX_EVAL_GROUPS, PRESETS, TRACED_FIELDS, TRANSFER_OVERRIDES,
+                             make_config)
 
 
 @pytest.mark.parametrize("preset", sorted(PRESETS))
 def test_every_preset_and_its_transfer_variant_validates(preset):
   cfg = make_config(preset)
   assert cfg.total_steps >= cfg.steps            # steps are rounded up to whole chunks
-  assert cfg.iters_per_chunk >= cfg.episode_length   # a chunk holds one whole episode
+  # a chunk holds one whole episode, or (`fast` since the sixteenth GPU session: quarter-episode
+  # chunks) the eval episodes are staggered over a few chunks, each row still >= 10 episodes
+  assert cfg.iters_per_chunk >= cfg.episode_length or 1 < cfg.eval_groups <= MAX_EVAL_GROUPS
+  assert cfg.num_eval_envs >= 10
   tr = make_config(preset, method="finetune", direction="+x",
                    **TRANSFER_OVERRIDES.get(preset, {}))
   assert tr.total_steps >= tr.steps and tr.direction == "+x"
