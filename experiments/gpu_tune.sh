@@ -87,7 +87,7 @@ declare -A FLAGS=(
                         --buffer-size $((BUF * 2))"
 )
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader 2>/dev/null || true
-VARIANTS=${VARIANTS:-A-base C-envs16384}
+VARIANTS=${VARIANTS:-A-base W-envs32768}
 run() {   # NAME CAP FLAGS...
   local name=$1 cap=$2; shift 2
   timeout $((cap + 90)) python -m hyperjax pretrain $BASE "$@" --seeds 1 ${EXTRA:-} \
