@@ -1,4 +1,9 @@
+import importlib.metadata
 import os
+import subprocess
+import sys
+
+import pytest
 
 # Tests run on the CPU. Cheap XLA backend optimisation roughly halves compile times (most of a
 # test's cost here) and does not change what is computed.
@@ -7,6 +12,21 @@ os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
 _fast_compile = "--xla_backend_optimization_level=0 --xla_llvm_disable_expensive_passes=true"
 if "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
   os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + _fast_compile).strip()
+
+# XLA's older elemental emitters instead of its CPU fusion emitters cut compile times again: the
+# smoke preset's four programs compiled in 23.9 s instead of 45.4 s on MJX Ant and in 3.8 s
+# instead of 6.4 s on the point task (this 2-core CPU, jax 0.10.2, experiments/compile_probe.py,
+# 2026-12-14), and the whole suite in ~10 min instead of ~12.5. jaxlib 0.11.2 no longer has the
+# option (XLA rejects an unknown flag): older ones only. Tests marked ``fusion_emitters`` run in
+# a process of their own without it: they assert that programs of different structure computing
+# the same thing (the host loop and the single call, training with and without staggered
+# evaluation) agree bitwise, which XLA's default emitters give and the older ones do not.
+LEGACY_EMITTERS_FLAG = "--xla_cpu_use_fusion_emitters=false"
+FUSION_EMITTERS_ENV = "HYPERJAX_TEST_FUSION_EMITTERS"   # set in such a test's own process
+_legacy = (tuple(int(p) for p in importlib.metadata.version("jaxlib").split(".")[:2]) < (0, 11)
+           and os.environ.get(FUSION_EMITTERS_ENV) != "1")
+_flags = [f for f in os.environ["XLA_FLAGS"].split() if f != LEGACY_EMITTERS_FLAG]
+os.environ["XLA_FLAGS"] = " ".join(_flags + [LEGACY_EMITTERS_FLAG] * _legacy)
 
 # One persistent compilation cache for the whole test session, shared with the CLI subprocesses
 # the tests start and with pytest-xdist's worker processes (they inherit the environment of the
@@ -21,3 +41,24 @@ if "JAX_COMPILATION_CACHE_DIR" not in os.environ:
   atexit.register(shutil.rmtree, os.environ["JAX_COMPILATION_CACHE_DIR"], True)
   os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0"
   os.environ["JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES"] = "0"
+
+
+def pytest_configure(config):
+  config.addinivalue_line("markers", "fusion_emitters: runs in a process of its own with XLA's "
+                          "default CPU emitters (see tests/conftest.py)")
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_pyfunc_call(pyfuncitem):
+  """A ``fusion_emitters`` test, where this process compiles with the older emitters: run it
+  again in a fresh pytest process without them, and pass or fail with it."""
+  if not (_legacy and pyfuncitem.get_closest_marker("fusion_emitters")):
+    return None
+  env = dict(os.environ, XLA_FLAGS=" ".join(_flags), **{FUSION_EMITTERS_ENV: "1"})
+  proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                         pyfuncitem.nodeid], cwd=str(pyfuncitem.config.rootpath), env=env,
+                        capture_output=True, text=True)
+  if proc.returncode != 0:
+    pytest.fail(f"in its own process with XLA's fusion emitters:\n{proc.stdout[-6000:]}"
+                f"{proc.stderr[-2000:]}", pytrace=False)
+  return True

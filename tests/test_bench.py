@@ -300,28 +300,6 @@ def test_compile_probe_lower_only_times_each_of_the_four_programs():
   assert "compile_s" not in out
 
 
-def test_compile_probe_compile_cache_stores_the_programs_for_the_next_probe(tmp_path):
-  """--compile-cache DIR: the first probe stores its compiled programs there (the chunk among
-  them) and the second, with the same DIR and config, finds them: the same entries, none new
-  (its compile time is a warm compile's; no timing is asserted). A file for DIR: one line."""
-  cache = tmp_path / "cache"
-  outs = []
-  for _ in range(2):
-    proc = _run("compile_probe.py", "--preset", "smoke", "--env", "point", "--chunks", "1",
-                "--compile-cache", str(cache), timeout=180)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    outs.append((json.loads(proc.stdout.strip().splitlines()[-1]), sorted(os.listdir(cache))))
-  (first, entries), (second, again) = outs
-  assert first["compile_cache"] == second["compile_cache"] == str(cache)
-  assert any(e.startswith("jit_one_chunk-") for e in entries) and again == entries
-  assert first["eval_return"] == second["eval_return"]   # the same program, the same numbers
-  (tmp_path / "file").write_text("x")
-  bad = _run("compile_probe.py", "--preset", "smoke", "--compile-cache", str(tmp_path / "file"),
-             timeout=60)
-  assert bad.returncode != 0 and bad.stderr.strip().splitlines()[-1] == (
-      f"compile_probe.py: --compile-cache {tmp_path / 'file'} exists and is not a directory")
-
-
 def test_episode_ends_names_the_side_of_the_healthy_range_and_summarises():
   ee = _experiment_module("episode_ends")
   assert ee.cause(0.11, True, (0.2, 1.0)) == "below"
@@ -412,10 +390,13 @@ def test_xla_probe_tiny_one_row_per_setting_and_seed_count_and_failures_shown(tm
   """experiments/xla_probe.sh at CPU scale: a fresh process per XLA_FLAGS setting (a setting
   XLA rejects becomes a "failed" row, not a crash), then the extra seed counts with the first,
   then the VARIANTS (config overrides, with extra XLA flags after "|")."""
+  # Each setting replaces XLA_FLAGS, so the settings keep conftest's fast-compile flags (and the
+  # first, being exactly them, finds the smoke programs in the session's compilation cache).
+  fast = os.environ["XLA_FLAGS"]
   env = dict(os.environ, JAX_PLATFORMS="cpu", PYTHONWARNINGS="ignore", TINY="1",
              OUT=str(tmp_path / "out"), SEEDS="1 2",
              PROBE="--preset smoke --env point --chunks 1",
-             SETTINGS="--xla_gpu_graph_min_graph_size=1\n--xla_no_such_flag=1",
+             SETTINGS=f"{fast}\n{fast} --xla_no_such_flag=1",
              VARIANTS="--env-overlap stream | --xla_cpu_use_thunk_runtime=true",
              PATH=os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", ""))
   proc = subprocess.run(["bash", os.path.join(REPO, "experiments", "xla_probe.sh")],
@@ -424,12 +405,11 @@ def test_xla_probe_tiny_one_row_per_setting_and_seed_count_and_failures_shown(tm
   rows = [r.split("|")[1:-1] for r in
           (tmp_path / "out" / "xla_probe.md").read_text().splitlines()[2:]]
   assert len(rows) == 4, rows
-  assert rows[0][0].strip() == "`--xla_gpu_graph_min_graph_size=1`" and rows[0][1].strip() == "env=point"
+  assert rows[0][0].strip() == f"`{fast}`" and rows[0][1].strip() == "env=point"
   assert rows[0][2].strip() == "1" and rows[0][6].strip() == "1.00x"
   assert rows[1][0].strip().startswith("failed:") and "xla_no_such_flag" in rows[1][0]
-  assert rows[2][0].strip() == "`--xla_gpu_graph_min_graph_size=1`" and rows[2][2].strip() == "2"
-  assert rows[3][0].strip() == ("`--xla_gpu_graph_min_graph_size=1  "
-                                "--xla_cpu_use_thunk_runtime=true`")
+  assert rows[2][0].strip() == f"`{fast}`" and rows[2][2].strip() == "2"
+  assert rows[3][0].strip() == f"`{fast}  --xla_cpu_use_thunk_runtime=true`"
   assert rows[3][1].strip() == "env=point env_overlap=stream" and rows[3][2].strip() == "1"
   probes = [json.loads(line) for line in (tmp_path / "out" / "xla_probe.jsonl").read_text()
             .splitlines() if line.startswith("{")]
@@ -552,10 +532,29 @@ ENTRY %main (x: f32[4]) -> f32[4] {
   assert "| body.1 | w | 8 | 4 |" in proc.stdout
 
 
-def test_compile_probe_trace_sums_the_chunk_by_named_scope(tmp_path):
+def test_compile_probe_trace_sums_scopes_and_its_compile_cache_serves_the_next(tmp_path):
+  """--trace DIR profiles one more chunk and sums its kernels by named scope. --compile-cache DIR
+  (given to the same probe, to compile once for both tests): the first probe stores its compiled
+  programs there (the chunk among them) and the second, with the same DIR and config, finds
+  them: the same entries, none new (its compile time is a warm compile's; no timing is
+  asserted), and the same numbers after the same two chunks. A file for DIR: one line."""
+  cache = tmp_path / "cache"
   proc = _run("compile_probe.py", "--preset", "smoke", "--env", "point", "--chunks", "1",
-              "--trace", str(tmp_path / "trace"), timeout=240)
+              "--compile-cache", str(cache), "--trace", str(tmp_path / "trace"), timeout=240)
   assert proc.returncode == 0, proc.stderr[-2000:]
+  first, entries = json.loads(proc.stdout.strip().splitlines()[-1]), sorted(os.listdir(cache))
+  warm = _run("compile_probe.py", "--preset", "smoke", "--env", "point", "--chunks", "2",
+              "--compile-cache", str(cache), timeout=180)
+  assert warm.returncode == 0, warm.stderr[-2000:]
+  second, again = json.loads(warm.stdout.strip().splitlines()[-1]), sorted(os.listdir(cache))
+  assert first["compile_cache"] == second["compile_cache"] == str(cache)
+  assert any(e.startswith("jit_one_chunk-") for e in entries) and again == entries
+  assert first["eval_return"] == second["eval_return"]   # the same program, the same numbers
+  (tmp_path / "file").write_text("x")
+  bad = _run("compile_probe.py", "--preset", "smoke", "--compile-cache", str(tmp_path / "file"),
+             timeout=60)
+  assert bad.returncode != 0 and bad.stderr.strip().splitlines()[-1] == (
+      f"compile_probe.py: --compile-cache {tmp_path / 'file'} exists and is not a directory")
   summary = json.loads((tmp_path / "trace" / "summary.json").read_text())
   assert summary["iterations"] == 100 and summary["kernels"] > 0
   assert 0 < summary["busy_us"] <= summary["span_us"]

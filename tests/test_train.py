@@ -87,6 +87,7 @@ def test_vmapped_seeds_match_single_runs_and_differ():
   assert any(not np.allclose(x, y) for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)))
 
 
+@pytest.mark.fusion_emitters
 def test_host_loop_matches_single_call():
   cfg, env, policy = _setup(steps=9_600)
   state, metrics = _run_pair(cfg, env, policy, [3])
@@ -144,6 +145,7 @@ def test_staggered_eval_scores_the_snapshot_of_groups_minus_one_chunks_before():
   assert [r["env_steps"] for r in early.rows] == [first, first + 3_200]
 
 
+@pytest.mark.fusion_emitters
 def test_staggered_eval_leaves_training_bitwise_unchanged():
   """Four eval groups (chunks of a quarter episode) against one: the eval envs ride in the same
   batched env step but touch nothing the learner sees, and the PRNG keys follow iterations, not
@@ -412,6 +414,7 @@ def _first_iteration_reference(cfg, env, policy, state, hp):
   return jax.jit(learn)(learner, state.buffer, {}, hp, key_updates)[0]
 
 
+@pytest.mark.fusion_emitters
 def test_env_overlap_updates_sample_the_buffer_from_before_the_step():
   """env_overlap delay: an iteration's updates do not see that iteration's transitions (so they
   need not wait for its env step); off: they do. One-iteration chunks (1-step episodes) make
@@ -437,6 +440,7 @@ def test_env_overlap_updates_sample_the_buffer_from_before_the_step():
                  zip(jax.tree.leaves(after.critic), jax.tree.leaves(reference.critic)))
 
 
+@pytest.mark.fusion_emitters
 def test_env_overlap_stream_is_delay_with_the_env_step_on_a_second_stream():
   """stream: the same numbers as delay (the annotation only says where the step runs; off a GPU
   XLA ignores it), and its program carries the stream annotation where delay's does not."""
