@@ -1,4 +1,3 @@
-import importlib.metadata
 import os
 import subprocess
 import sys
@@ -17,15 +16,22 @@ if "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
 # smoke preset's four programs compiled in 23.9 s instead of 45.4 s on MJX Ant and in 3.8 s
 # instead of 6.4 s on the point task (this 2-core CPU, jax 0.10.2, experiments/compile_probe.py,
 # 2026-12-14), and the whole suite in ~10 min instead of ~12.5. jaxlib 0.11.2 no longer has the
-# option (XLA rejects an unknown flag): older ones only. Tests marked ``fusion_emitters`` run in
-# a process of their own without it: they assert that programs of different structure computing
+# option, and XLA aborts on an unknown flag: one short process tries it first, and the answer is
+# passed on to the processes started from here. Tests marked ``fusion_emitters`` run in a
+# process of their own without it: they assert that programs of different structure computing
 # the same thing (the host loop and the single call, training with and without staggered
 # evaluation) agree bitwise, which XLA's default emitters give and the older ones do not.
 LEGACY_EMITTERS_FLAG = "--xla_cpu_use_fusion_emitters=false"
-FUSION_EMITTERS_ENV = "HYPERJAX_TEST_FUSION_EMITTERS"   # set in such a test's own process
-_legacy = (tuple(int(p) for p in importlib.metadata.version("jaxlib").split(".")[:2]) < (0, 11)
-           and os.environ.get(FUSION_EMITTERS_ENV) != "1")
+FUSION_EMITTERS_ENV = "HYPERJAX_TEST_FUSION_EMITTERS"   # "1" in such a test's own process
+_LEGACY_KNOWN_ENV = "HYPERJAX_TEST_LEGACY_EMITTERS_KNOWN"
 _flags = [f for f in os.environ["XLA_FLAGS"].split() if f != LEGACY_EMITTERS_FLAG]
+if _LEGACY_KNOWN_ENV not in os.environ:
+  _probe = subprocess.run(
+      [sys.executable, "-c", "import jax.numpy as jnp; jnp.zeros(1).block_until_ready()"],
+      env=dict(os.environ, XLA_FLAGS=" ".join(_flags + [LEGACY_EMITTERS_FLAG])),
+      capture_output=True, timeout=120)
+  os.environ[_LEGACY_KNOWN_ENV] = "1" if _probe.returncode == 0 else "0"
+_legacy = (os.environ[_LEGACY_KNOWN_ENV] == "1" and os.environ.get(FUSION_EMITTERS_ENV) != "1")
 os.environ["XLA_FLAGS"] = " ".join(_flags + [LEGACY_EMITTERS_FLAG] * _legacy)
 
 # One persistent compilation cache for the whole test session, shared with the CLI subprocesses
