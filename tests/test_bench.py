@@ -391,7 +391,7 @@ def test_xla_probe_tiny_one_row_per_setting_and_seed_count_and_failures_shown(tm
   XLA rejects becomes a "failed" row, not a crash), then the extra seed counts with the first,
   then the VARIANTS (config overrides, with extra XLA flags after "|")."""
   # Each setting replaces XLA_FLAGS, so the settings keep conftest's fast-compile flags (and the
-  # first, being exactly them, finds the smoke programs in the session's compilation cache).
+  # first, being exactly them, can find the smoke programs in the session's compilation cache).
   fast = os.environ["XLA_FLAGS"]
   env = dict(os.environ, JAX_PLATFORMS="cpu", PYTHONWARNINGS="ignore", TINY="1",
              OUT=str(tmp_path / "out"), SEEDS="1 2",
