@@ -303,6 +303,10 @@ def main(argv=None) -> int:
   except (UsageError, ValueError) as e:
     sys.stderr.write(f"hyperjax: error: {e}\n")
     return 2
+  except OSError as e:   # a file-system failure while running (disk full, permissions): one line
+    what = f"{e.strerror}: {e.filename}" if e.strerror and e.filename else str(e)
+    sys.stderr.write(f"hyperjax: error: {what}\n")
+    return 1
   except KeyboardInterrupt:
     sys.stderr.write("hyperjax: interrupted\n")
     return 130

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hyperjax.runio import read_config, read_metrics
+from hyperjax.runio import make_dirs, read_config, read_metrics
 
 THRESHOLD = 6000.0            # the Ant source task counts as solved at this eval return
 NAMED_DIRECTIONS = ("+x", "-x", "+y", "-y")
@@ -419,7 +419,7 @@ def _direction_title(direction: str) -> str:
 def _makedirs_for(path: str) -> None:
   folder = os.path.dirname(path)
   if folder:
-    os.makedirs(folder, exist_ok=True)
+    make_dirs(folder, "output folder")
 
 
 # Results table ---------------------------------------------------------------------------------

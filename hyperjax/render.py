@@ -551,6 +551,8 @@ def render_command(args) -> list[str]:
   if width is not None and not 64 <= width <= 4096:
     raise ValueError(f"--width must be between 64 and 4096 pixels, got {width}")
   spec = load_run_policy(args.run, args.method, args.dir, args.seed_index)
+  out = args.out or args.run
+  runio.make_dirs(out, "output folder")   # before the rollout and the frames, not after
   steps = spec.cfg.episode_length if args.steps is None else args.steps
   mp4 = has_mp4_writer()
   if spec.cfg.env == "ant":
@@ -570,8 +572,6 @@ def render_command(args) -> list[str]:
   else:
     frames = _with_progress_bar(point_frames(episode, spec.direction)[keep])
     mp4 = False   # a few hundred small frames: a GIF plays everywhere
-  out = args.out or args.run
-  os.makedirs(out, exist_ok=True)
   label = f"{spec.method}_{spec.direction}_seed{spec.seed}"
   ended = ", terminated" if episode.terminated else ""
   title = (f"{spec.method} ({spec.cfg.env}), direction {direction_text(spec.direction)}, "

@@ -15,6 +15,16 @@ METRIC_COLUMNS = ("method", "direction", "seed", "env_steps", "eval_return", "ev
                   "q", "train_reward", "wall_s")
 
 
+def make_dirs(path: str, what: str = "output directory") -> None:
+  """``os.makedirs(path, exist_ok=True)``, a failure (a file in the way, no permission, a
+  read-only disk) raised as a ValueError that names ``what`` and ``path``: the CLI's one-line
+  error instead of a traceback."""
+  try:
+    os.makedirs(path, exist_ok=True)
+  except OSError as e:
+    raise ValueError(f"cannot create {what} {path}: {e.strerror or e}") from None
+
+
 def new_run_dir(kind: str, out: str | None, force: bool = False, root: str = "runs") -> str:
   """A fresh run directory: ``out`` if given (refused if it exists, unless ``force``), else
   ``runs/<kind>-<timestamp>[-n]``. Never overwrites an existing run."""
@@ -26,18 +36,21 @@ def new_run_dir(kind: str, out: str | None, force: bool = False, root: str = "ru
       raise ValueError(f"output directory {out} exists and is not a directory")
     if os.path.isdir(out):
       clear_run_outputs(out)
-    os.makedirs(out, exist_ok=True)
+    make_dirs(out)
     return out
   stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
   base = os.path.join(root, f"{kind}-{stamp}")
+  make_dirs(root, "the runs folder")
   path, n = base, 1
   while True:
     try:
-      os.makedirs(path)
+      os.mkdir(path)
       return path
     except FileExistsError:
       n += 1
       path = f"{base}-{n}"
+    except OSError as e:
+      raise ValueError(f"cannot create run directory {path}: {e.strerror or e}") from None
 
 
 RUN_FILES = ("config.json", "metrics.csv", "methods_done.json")

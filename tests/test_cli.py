@@ -394,6 +394,14 @@ def _bad_cases():
                                   "1e19", *llp]),
       ("transfer-unknown-option", ["transfer", "--dir", "+x", "--bogus"]),
       ("compile-cache-is-a-file", ["pretrain", *POINT, "--compile-cache", "{existing}/keep.txt"]),
+      # An output path through a file: refused before anything runs, with the path named.
+      ("pretrain-out-under-a-file", ["pretrain", *POINT, "--out", "{existing}/keep.txt/run"]),
+      ("transfer-out-under-a-file", ["transfer", "--dir", "+x", "--preset", "smoke", *llp,
+                                     "--out", "{existing}/keep.txt/run"]),
+      ("figures-out-under-a-file", ["figures", "--runs", "{llp}", "--out",
+                                    "{existing}/keep.txt/figs"]),
+      ("render-out-under-a-file", ["render", "--run", "{llp}", "--out",
+                                   "{existing}/keep.txt/video"]),
       ("cpu-preset", ["pretrain", "--steps", "1"]),   # no --preset: the CPU preset, then invalid
   ]
   return cases
@@ -412,6 +420,10 @@ EXPECTED_IN_MESSAGE = {
     "unknown-option": "unrecognized arguments",
     "batch-gt-buffer": "larger than the buffer",
     "compile-cache-is-a-file": "is not a directory",
+    "pretrain-out-under-a-file": "cannot create output directory",
+    "transfer-out-under-a-file": "cannot create output directory",
+    "figures-out-under-a-file": "cannot create output folder",
+    "render-out-under-a-file": "cannot create output folder",
     "time-limit-0": "--time-limit must be a positive number of seconds, got 0.0",
     "target-return-nan": "--target-return must be a finite number, got nan",
     "transfer-target-return-inf": "--target-return must be a finite number, got inf",
@@ -489,6 +501,20 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(bad_results, case_id):
   assert os.listdir(cwd) == [], f"{case_id} wrote {os.listdir(cwd)} (no runs/ on bad input)"
   if case_id in EXPECTED_IN_MESSAGE:
     assert EXPECTED_IN_MESSAGE[case_id] in lines[0], report
+
+
+def test_a_file_system_error_while_running_is_one_line_exit_1(monkeypatch, capsys):
+  """Past the input checks (a full disk, a folder made read-only mid-run): the OS's message and
+  the path on one line, exit 1, no traceback."""
+  from hyperjax import commands
+
+  def full_disk(args):
+    raise OSError(28, "No space left on device", "runs/p/metrics.csv")
+
+  monkeypatch.setattr(commands, "pretrain", full_disk)
+  assert cli.main(["pretrain", *POINT]) == 1
+  err = capsys.readouterr().err
+  assert err == "hyperjax: error: No space left on device: runs/p/metrics.csv\n"
 
 
 def test_no_accelerator_message_names_the_cpu_preset(bad_results):
