@@ -249,6 +249,12 @@ def _use_compile_cache(path: str | None) -> None:
   path = os.path.abspath(os.path.expanduser(path))
   if os.path.exists(path) and not os.path.isdir(path):
     raise UsageError(f"--compile-cache {path} exists and is not a directory")
+  existing = path   # the nearest folder that exists: JAX will create the rest under it
+  while not os.path.exists(existing):
+    existing = os.path.dirname(existing)
+  if not os.path.isdir(existing) or not os.access(existing, os.W_OK | os.X_OK):
+    raise UsageError(f"--compile-cache {path} cannot be created: {existing} is not a "
+                     f"writable folder")
   jax.config.update("jax_compilation_cache_dir", path)
 
 

@@ -394,6 +394,8 @@ def _bad_cases():
                                   "1e19", *llp]),
       ("transfer-unknown-option", ["transfer", "--dir", "+x", "--bogus"]),
       ("compile-cache-is-a-file", ["pretrain", *POINT, "--compile-cache", "{existing}/keep.txt"]),
+      ("compile-cache-under-a-file", ["pretrain", *POINT, "--compile-cache",
+                                      "{existing}/keep.txt/cache"]),
       # An output path through a file: refused before anything runs, with the path named.
       ("pretrain-out-under-a-file", ["pretrain", *POINT, "--out", "{existing}/keep.txt/run"]),
       ("transfer-out-under-a-file", ["transfer", "--dir", "+x", "--preset", "smoke", *llp,
@@ -420,6 +422,7 @@ EXPECTED_IN_MESSAGE = {
     "unknown-option": "unrecognized arguments",
     "batch-gt-buffer": "larger than the buffer",
     "compile-cache-is-a-file": "is not a directory",
+    "compile-cache-under-a-file": "keep.txt is not a writable folder",
     "pretrain-out-under-a-file": "cannot create output directory",
     "transfer-out-under-a-file": "cannot create output directory",
     "figures-out-under-a-file": "cannot create output folder",
