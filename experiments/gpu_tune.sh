@@ -38,11 +38,14 @@
 #                 half its replay ratio, the same staggered evaluation
 #   X envs32768-buf16M: W with --buffer-size 16777216: the 512 iterations of history the base
 #                 keeps (W's 8.4M transitions hold 256 of 32768 envs)
+#   Y stagger8:   --eval-every 2048000: the base with chunks of an eighth of an episode, eight
+#                 staggered groups of eval envs (an eval row every 125 iterations, ~2 s on an
+#                 H100, instead of every 250): the first passing snapshot is seen sooner
 # The seventh session's I (16 x 2048) is the base now, and its L (I with gamma 0.99) is H.
 # COMBINE=1 then runs Z-combo: the flags of the variants that ended above REF (default: A-base's
 # final return on this machine if it ran here, else 6720, the base's (8192 envs) final eval
 # after 145 s on an H200 in the eleventh session), of each group of exclusive variants (D E K;
-# C N S T U V W X; H M) only the best (if none ended above REF, the best variant's flags), for
+# C N S T U V W X Y; H M) only the best (if none ended above REF, the best variant's flags), for
 # CAP_COMBO s (default CAP).
 # EXTRA="--steps 200000000": flags added to every variant's command, after the script's own
 # `--seeds 1`, so EXTRA="--seeds 4" runs 4 vmapped seeds (the table then shows their mean; until
@@ -85,6 +88,7 @@ declare -A FLAGS=(
   [W-envs32768]="--num-envs $((BIG * 2)) --eval-every $((EVERY / 2))"
   [X-envs32768-buf16M]="--num-envs $((BIG * 2)) --eval-every $((EVERY / 2))
                         --buffer-size $((BUF * 2))"
+  [Y-stagger8]="--eval-every $((EVERY / 8))"
 )
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader 2>/dev/null || true
 VARIANTS=${VARIANTS:-A-base W-envs32768}
@@ -121,7 +125,8 @@ ref = float(ref) if ref else final.get("A-base", 6720.0)
 good = [v for v in final if final[v] > ref and v != "A-base"]
 for group in (("D-fewer-upd", "E-big-batch", "K-b1024x32"),
               ("C-envs16384", "N-envs16384-b4096", "S-envs4096", "T-stagger4",
-               "U-envs16384-stagger4", "V-envs8192", "W-envs32768", "X-envs32768-buf16M"),
+               "U-envs16384-stagger4", "V-envs8192", "W-envs32768", "X-envs32768-buf16M",
+               "Y-stagger8"),
               ("H-scalar", "M-atoms51")):
   members = [v for v in good if v in group]
   while len(members) > 1:
