@@ -22,11 +22,18 @@ SETTINGS=${SETTINGS:-"$TRITON
 $TRITON --xla_gpu_enable_command_buffer=+WHILE,+CONDITIONAL
 $TRITON --xla_gpu_enable_command_buffer=+WHILE,+CONDITIONAL --xla_gpu_graph_min_graph_size=1"}
 SEEDS=${SEEDS:-1}
+case "$SETTINGS${VARIANTS:-}" in *'\n'*)
+  echo "xla_probe.sh: SETTINGS or VARIANTS holds a literal \\n; separate settings by real newlines" >&2
+  exit 2 ;;
+esac
 LOG="$OUT/xla_probe.jsonl"; : > "$LOG"
 probe() {   # FLAGS SEEDS [EXTRA ARGS]
-  local flags=$1 seeds=$2; shift 2
-  XLA_FLAGS="$flags" timeout "${PROBE_TIMEOUT:-240}" python "$HERE/compile_probe.py" $PROBE \
-    --seeds "$seeds" "$@" 2>&1 | grep -v cuda_timer | tail -1 | tee -a "$LOG"
+  # One line to the log: the probe's JSON, or why it failed (XLA's "Unknown flag" line, which on
+  # the GPU is followed by its whole flag list; otherwise the last line, e.g. a Python error).
+  local flags=$1 seeds=$2 out; shift 2
+  out=$(XLA_FLAGS="$flags" timeout "${PROBE_TIMEOUT:-240}" python "$HERE/compile_probe.py" $PROBE \
+    --seeds "$seeds" "$@" 2>&1 | grep -v cuda_timer)
+  { grep -m1 -o "Unknown flag.*" <<< "$out" || tail -1 <<< "$out"; } | tee -a "$LOG"
 }
 first=""
 while IFS= read -r flags; do

@@ -419,6 +419,45 @@ def test_xla_probe_tiny_one_row_per_setting_and_seed_count_and_failures_shown(tm
                                                        rel=0.01)
 
 
+def test_xla_probe_names_the_unknown_flag_and_refuses_a_literal_backslash_n(tmp_path):
+  """On the GPU, XLA follows its "Unknown flag" line with its whole flag list: the failed row
+  names the flag, not the list's last line (as in the twenty-first GPU session). A literal \\n
+  in SETTINGS (one setting, not two) is refused before anything runs, the last log kept."""
+  fake = tmp_path / "bin" / "python"
+  fake.parent.mkdir()
+  fake.write_text(
+      "#!/bin/sh\n"
+      f'if [ "$1" = - ]; then exec "{sys.executable}" "$@"; fi\n'
+      'if [ "$1" = -c ]; then echo --flag0; exit 0; fi\n'
+      'echo "F1215 08:00:00.0 1 parse_flags_from_env.cc:234] Unknown flag in XLA_FLAGS: '
+      '$XLA_FLAGS" >&2\n'
+      'printf "\\t--xla_dump_gpu_executable=false\\tbool\\tDump the executables\\n" >&2\n'
+      "exit 1\n")
+  fake.chmod(0o755)
+  out = tmp_path / "out"
+  out.mkdir()
+  (out / "xla_probe.jsonl").write_text("earlier\n")
+  script = os.path.join(REPO, "experiments", "xla_probe.sh")
+
+  def probe(settings):
+    env = dict(os.environ, OUT=str(out), SETTINGS=settings,
+               PATH=str(fake.parent) + os.pathsep + os.environ.get("PATH", ""))
+    return subprocess.run(["bash", script], cwd=tmp_path, env=env, capture_output=True,
+                          text=True, timeout=60)
+
+  proc = probe("--flag0\\n--flag0 --xla_autotune=0")
+  assert proc.returncode == 2 and proc.stdout == ""
+  assert proc.stderr.strip().splitlines() == [
+      "xla_probe.sh: SETTINGS or VARIANTS holds a literal \\n; separate settings by real newlines"]
+  assert (out / "xla_probe.jsonl").read_text() == "earlier\n"
+  proc = probe("--flag0 --xla_no_such_flag=1")
+  assert proc.returncode == 0, proc.stderr
+  assert (out / "xla_probe.jsonl").read_text() == \
+      "Unknown flag in XLA_FLAGS: --flag0 --xla_no_such_flag=1\n"
+  row = (out / "xla_probe.md").read_text().splitlines()[2]
+  assert row.startswith("| failed: Unknown flag in XLA_FLAGS: --flag0 --xla_no_such_flag=1 |")
+
+
 def test_trace_summary_busy_time_scopes_and_hlo_names():
   ts = _experiment_module("trace_summary")
   # Busy time is the union of the intervals: [0, 15) and [20, 25).
