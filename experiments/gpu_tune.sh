@@ -98,9 +98,11 @@ run() {   # NAME CAP FLAGS...
     ${TARGET:+--target-return $TARGET} --out "runs/tune-$name" \
     --force --time-limit "$cap" --ckpt-every 0 --compile-cache "${COMPILE_CACHE:-off}" 2>&1 \
     | grep -v cuda_timer | tee "runs/tune-$name.log"
-  # Each run's log and metrics under $OUT at once: a call cut off later still returns them.
+  # Each run's log, metrics and config (with the jax version, the device and XLA_FLAGS) under
+  # $OUT at once: a call cut off later still returns them.
   cp "runs/tune-$name.log" "$OUT/tune-$name.log"
   cp "runs/tune-$name/metrics.csv" "$OUT/metrics-$name.csv" 2>/dev/null || true
+  cp "runs/tune-$name/config.json" "$OUT/config-$name.json" 2>/dev/null || true
 }
 for v in $VARIANTS; do
   [ -n "${FLAGS[$v]+x}" ] || { echo "unknown variant $v" >&2; exit 2; }

@@ -8,6 +8,7 @@ import os
 import subprocess
 import sys
 
+import jax
 import pytest
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -351,6 +352,10 @@ def test_gpu_tune_tiny_runs_variants_then_combines_the_ones_above_the_reference(
   table = (tmp_path / "out" / "tune.md").read_text().splitlines()
   assert [row.split("|")[1].strip() for row in table[2:]] == ["A-base", "F-gamma97", "Z-combo"]
   assert all("not run" not in row for row in table)
+  # Each run's config beside its log, with the versions it ran on.
+  config = json.loads((tmp_path / "out" / "config-F-gamma97.json").read_text())
+  assert config["config"]["gamma"] == 0.97 and config["environment"]["backend"] == "cpu"
+  assert config["environment"]["jax"] == jax.__version__
   bad = subprocess.run(["bash", script], cwd=work, env=dict(env, VARIANTS="Q-nope"),
                        capture_output=True, text=True, timeout=60)
   assert bad.returncode == 2 and bad.stderr.strip() == "unknown variant Q-nope"
