@@ -129,7 +129,7 @@ def _add_run_options(parser, presets: str, seeds_help: str) -> None:
   parser.add_argument("--compile-cache", default=None, metavar="DIR",
                       help="keep compiled programs in DIR (JAX's persistent compilation cache) "
                       "so that a repeated run, a resume or the next direction skips most of its "
-                      "compile (on an H100, 17.8 s instead of ~40 s for the 4096-env fast preset); "
+                      "compile (on an H200, 12.1-12.4 s instead of 28-40 s for the fast preset); "
                       "'off': none (default: $HYPERJAX_COMPILE_CACHE, else JAX's own "
                       "$JAX_COMPILATION_CACHE_DIR, else $XDG_CACHE_HOME/hyperjax/jax, "
                       "~/.cache/hyperjax/jax without it)")
