@@ -35,12 +35,15 @@
 #                 the sixteenth session
 #   V envs8192:   --num-envs 8192 --eval-every 8192000: the base of the eleventh to fifteenth
 #   W envs32768:  --num-envs 32768 --eval-every 8192000: twice the base's data per iteration,
-#                 half its replay ratio, the same staggered evaluation
+#                 half its replay ratio, the same staggered evaluation (twenty-first session,
+#                 H200: 1.5x the env steps/s, 2,993 at 123M env steps; rejected)
 #   X envs32768-buf16M: W with --buffer-size 16777216: the 512 iterations of history the base
-#                 keeps (W's 8.4M transitions hold 256 of 32768 envs)
+#                 keeps (W's 8.4M transitions hold 256 of 32768 envs; not run, W rejected)
 #   Y stagger8:   --eval-every 2048000: the base with chunks of an eighth of an episode, eight
 #                 staggered groups of eval envs (an eval row every 125 iterations, ~2 s on an
 #                 H100, instead of every 250): the first passing snapshot is seen sooner
+#                 (twenty-first session, H200: the same env steps/s; no gain seen through the
+#                 spread between runs of one seed)
 # The seventh session's I (16 x 2048) is the base now, and its L (I with gamma 0.99) is H.
 # COMBINE=1 then runs Z-combo: the flags of the variants that ended above REF (default: A-base's
 # final return on this machine if it ran here, else 6720, the base's (8192 envs) final eval
@@ -48,8 +51,8 @@
 # C N S T U V W X Y; H M) only the best (if none ended above REF, the best variant's flags), for
 # CAP_COMBO s (default CAP).
 # EXTRA="--steps 200000000": flags added to every variant's command, after the script's own
-# `--seeds 1`, so EXTRA="--seeds 4" runs 4 vmapped seeds (the table then shows their mean; until
-# the sixteenth session `--seeds 1` came last and won). The preset's 123M env steps end a run
+# `--seeds 1`, so EXTRA="--seeds 4" runs 4 vmapped seeds (the table then shows their mean, and a
+# second table each seed's; until the sixteenth session `--seeds 1` came last and won). The preset's 123M env steps end a run
 # at ~150 s on an H100 (1.02M env steps/s and the compile); a longer CAP needs more steps.
 # TARGET=6000: each run also stops once its eval return reaches TARGET (--target-return), which
 # leaves time for the next variant.
@@ -150,6 +153,7 @@ import csv, re, sys
 out, target, variants = sys.argv[1], float(sys.argv[2]), sys.argv[3:]
 print(f"| variant | env steps | final eval return | best eval return | final eval episode length | train env steps/s | compile s | wall s | first eval >= {target:g}: wall s (env steps) |")
 print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+per_seed = {}
 for v in variants:
   try:
     seed_rows = list(csv.DictReader(open(f"runs/tune-{v}/metrics.csv")))
@@ -172,6 +176,23 @@ for v in variants:
         f"{float(rows[-1]['eval_length']):.0f} | "
         f"{rates[-1] + 'k' if rates else '-'} | {comp.group(1) if comp else '-'} | "
         f"{float(rows[-1]['wall_s']):.1f} | {hit} |")
+  by_seed = {}
+  for r in seed_rows:
+    by_seed.setdefault(r["seed"], []).append(r)
+  if len(by_seed) > 1:
+    per_seed[v] = by_seed
+# Runs of several seeds (EXTRA="--seeds n"): where each seed passed, as the mean above cannot say.
+if per_seed:
+  print(f"\n| variant | seed | final eval return | best eval return | first eval >= {target:g}: "
+        "wall s (env steps) |")
+  print("|---|---:|---:|---:|---:|")
+  for v, by_seed in per_seed.items():
+    for seed, rs in by_seed.items():
+      rs.sort(key=lambda r: int(r["env_steps"]))
+      ret = [float(r["eval_return"]) for r in rs]
+      first = next((r for r in rs if float(r["eval_return"]) >= target), None)
+      hit = f"{float(first['wall_s']):.1f} ({int(first['env_steps']):,})" if first else "-"
+      print(f"| {v} | {seed} | {ret[-1]:.0f} | {max(ret):.0f} | {hit} |")
 PY
 # One tarball of the logs, configs and metrics (few files come back from a device call).
 tar czf "$OUT/tune.tgz" $(for v in $VARIANTS; do ls -d runs/tune-$v.log runs/tune-$v/config.json \

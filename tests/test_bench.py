@@ -349,9 +349,13 @@ def test_gpu_tune_tiny_runs_variants_then_combines_the_ones_above_the_reference(
   assert proc.stdout.count("[pretrain] 2 run(s) in one program") == 3
   assert (tmp_path / "out" / "tune-combo-flags.txt").read_text().split() == [
       "Z-combo", "flags:", "--gamma", "0.97", "--critic-v-min", "-500", "--critic-v-max", "500"]
-  table = (tmp_path / "out" / "tune.md").read_text().splitlines()
+  table, per_seed = (tmp_path / "out" / "tune.md").read_text().split("\n\n")
+  table = table.splitlines()
   assert [row.split("|")[1].strip() for row in table[2:]] == ["A-base", "F-gamma97", "Z-combo"]
   assert all("not run" not in row for row in table)
+  # Two seeds each: a row per variant and seed after the table of their means.
+  assert [row.split("|")[1:3] for row in per_seed.splitlines()[2:]] == [
+      [f" {v} ", f" {seed} "] for v in ("A-base", "F-gamma97", "Z-combo") for seed in (0, 1)]
   # Each run's config beside its log, with the versions it ran on.
   config = json.loads((tmp_path / "out" / "config-F-gamma97.json").read_text())
   assert config["config"]["gamma"] == 0.97 and config["environment"]["backend"] == "cpu"
@@ -359,6 +363,36 @@ def test_gpu_tune_tiny_runs_variants_then_combines_the_ones_above_the_reference(
   bad = subprocess.run(["bash", script], cwd=work, env=dict(env, VARIANTS="Q-nope"),
                        capture_output=True, text=True, timeout=60)
   assert bad.returncode == 2 and bad.stderr.strip() == "unknown variant Q-nope"
+
+
+def test_gpu_tune_table_says_where_each_seed_of_a_vmapped_run_passed(tmp_path):
+  """With several seeds in a run, gpu_tune.sh's table gives their mean, which can pass a target
+  that one seed has not: a second table says where each seed passed. The sixteenth GPU
+  session's 4-seed run (finals 1,814, 1,756, 1,902 and 1,889; mean 1,840; episode lengths
+  907.2, 875.8, 937.8 and 1000, mean 930) against 1,800, read back with REUSE=1 so nothing
+  trains."""
+  docs = os.path.join(REPO, "docs", "gpu-2026-12-14-s16")
+  run = tmp_path / "runs" / "tune-A-base"
+  run.mkdir(parents=True)
+  (run / "metrics.csv").write_text(open(os.path.join(docs, "call6-metrics.csv")).read())
+  (tmp_path / "runs" / "tune-A-base.log").write_text(
+      "[pretrain] chunk 4/4  1319k steps/s\n[pretrain] wrote ...; wall 83.6s (compile 31.6s)\n")
+  env = dict(os.environ, OUT=str(tmp_path / "out"), VARIANTS="A-base", REUSE="1",
+             TARGET="1800",
+             PATH=os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", ""))
+  proc = subprocess.run(["bash", os.path.join(REPO, "experiments", "gpu_tune.sh")],
+                        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=60)
+  assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+  lines = (tmp_path / "out" / "tune.md").read_text().splitlines()
+  assert lines[2] == ("| A-base | 16,596,992 | 1840 | 1840 | 930 | 1319k | 31.6 | 83.6 | "
+                      "83.6 (16,596,992) |")
+  assert lines[3] == ""
+  assert lines[4].startswith("| variant | seed | final eval return | best eval return | "
+                             "first eval >= 1800")
+  assert lines[6:] == ["| A-base | 0 | 1814 | 1814 | 83.6 (16,596,992) |",
+                       "| A-base | 1 | 1756 | 1756 | - |",
+                       "| A-base | 2 | 1902 | 1902 | 83.6 (16,596,992) |",
+                       "| A-base | 3 | 1889 | 1889 | 83.6 (16,596,992) |"]
 
 
 def test_gpu_session_stage_3_runs_only_the_brax_trainer_asked_for(tmp_path):
