@@ -52,8 +52,9 @@
 # CAP_COMBO s (default CAP).
 # EXTRA="--steps 200000000": flags added to every variant's command, after the script's own
 # `--seeds 1`, so EXTRA="--seeds 4" runs 4 vmapped seeds (the table then shows their mean, and a
-# second table each seed's; until the sixteenth session `--seeds 1` came last and won). The preset's 123M env steps end a run
-# at ~150 s on an H100 (1.02M env steps/s and the compile); a longer CAP needs more steps.
+# second table each seed's; until the sixteenth session `--seeds 1` came last and won). The
+# preset's 123M env steps end a run at ~150 s on an H100 (1.02M env steps/s and the compile); a
+# longer CAP needs more steps.
 # TARGET=6000: each run also stops once its eval return reaches TARGET (--target-return), which
 # leaves time for the next variant.
 # COMPILE_CACHE=DIR: the runs use JAX's compilation cache in DIR (default off: every run compiles
