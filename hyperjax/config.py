@@ -301,7 +301,11 @@ PRESETS = {
     # envs and whole-episode chunks until the sixteenth GPU session): side by side on one H100,
     # seed 0, it passed 6,000 after 120.2 s (compile included) at 1,023k env steps/s, where 8192
     # envs with the same staggered evaluation needed 159.5 s at 610k, both at 73.9M env steps;
-    # seed 1 passed at 139.7 s ("Sixteenth GPU session").
+    # seed 1 passed at 139.7 s ("Sixteenth GPU session"). Five more runs on an H200 passed in
+    # two (seed 0 after 93.0 s with a warm compile, at 69.8M env steps; seed 1 after 146.2 s, at
+    # 106.7M); three more of seed 0 ended at 5,580-5,894, as runs of one seed differ on a GPU
+    # ("Twenty-first GPU session"). The budget stays until a run of several seeds says how many
+    # steps all of them need.
     "fast": dict(steps=122_880_000, num_envs=16_384, num_eval_envs=16, episode_length=1000,
                  eval_every=4_096_000, warmup_steps=204_800, buffer_size=8_388_608,
                  batch_size=2048, updates_per_step=16, policy_delay=2, n_step=3,
