@@ -154,6 +154,9 @@ import csv, re, sys
 out, target, variants = sys.argv[1], float(sys.argv[2]), sys.argv[3:]
 print(f"| variant | env steps | final eval return | best eval return | final eval episode length | train env steps/s | compile s | wall s | first eval >= {target:g}: wall s (env steps) |")
 print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+def crossing(rows):   # the first row at or above the target: "wall s (env steps)", or "-"
+  first = next((r for r in rows if float(r["eval_return"]) >= target), None)
+  return f"{float(first['wall_s']):.1f} ({int(first['env_steps']):,})" if first else "-"
 per_seed = {}
 for v in variants:
   try:
@@ -171,12 +174,10 @@ for v in variants:
   rates = re.findall(r"(\d+)k steps/s", log)
   comp = re.search(r"compile ([\d.]+)s\)", log)
   ret = [float(r["eval_return"]) for r in rows]
-  first = next((r for r in rows if float(r["eval_return"]) >= target), None)
-  hit = f"{float(first['wall_s']):.1f} ({int(first['env_steps']):,})" if first else "-"
   print(f"| {v} | {int(rows[-1]['env_steps']):,} | {ret[-1]:.0f} | {max(ret):.0f} | "
         f"{float(rows[-1]['eval_length']):.0f} | "
         f"{rates[-1] + 'k' if rates else '-'} | {comp.group(1) if comp else '-'} | "
-        f"{float(rows[-1]['wall_s']):.1f} | {hit} |")
+        f"{float(rows[-1]['wall_s']):.1f} | {crossing(rows)} |")
   by_seed = {}
   for r in seed_rows:
     by_seed.setdefault(r["seed"], []).append(r)
@@ -191,9 +192,7 @@ if per_seed:
     for seed, rs in by_seed.items():
       rs.sort(key=lambda r: int(r["env_steps"]))
       ret = [float(r["eval_return"]) for r in rs]
-      first = next((r for r in rs if float(r["eval_return"]) >= target), None)
-      hit = f"{float(first['wall_s']):.1f} ({int(first['env_steps']):,})" if first else "-"
-      print(f"| {v} | {seed} | {ret[-1]:.0f} | {max(ret):.0f} | {hit} |")
+      print(f"| {v} | {seed} | {ret[-1]:.0f} | {max(ret):.0f} | {crossing(rs)} |")
 PY
 # One tarball of the logs, configs and metrics (few files come back from a device call).
 tar czf "$OUT/tune.tgz" $(for v in $VARIANTS; do ls -d runs/tune-$v.log runs/tune-$v/config.json \

@@ -303,7 +303,7 @@ PRESETS = {
     # envs with the same staggered evaluation needed 159.5 s at 610k, both at 73.9M env steps;
     # seed 1 passed at 139.7 s ("Sixteenth GPU session"). Five more runs on an H200 passed in
     # two (seed 0 after 93.0 s with a warm compile, at 69.8M env steps; seed 1 after 146.2 s, at
-    # 106.7M); three more of seed 0 ended at 5,580-5,894, as runs of one seed differ on a GPU
+    # 106.7M); the other three, all seed 0, ended at 5,580-5,894: runs of one seed differ on a GPU
     # ("Twenty-first GPU session"). The budget stays until a run of several seeds says how many
     # steps all of them need.
     "fast": dict(steps=122_880_000, num_envs=16_384, num_eval_envs=16, episode_length=1000,
