@@ -153,13 +153,29 @@ def test_bench_seed_scaling_is_relative_to_one_seed(bench):
   assert "| chunk program memory (GiB) |" in table
 
 
-def test_seed_scaling_hands_over_its_rows_after_every_seed_count():
-  """bench.py saves after each seed count (so that a call cut off by its timeout keeps them)."""
+def test_seed_scaling_hands_over_its_rows_after_every_seed_count(monkeypatch):
+  """bench.py saves after each seed count (so that a call cut off by its timeout keeps them).
+  The training is a stand-in that reports its chunks (the fixture's bench runs the real one):
+  each row is its own seed count's run, handed over as soon as that run ends."""
+  from hyperjax import runner
   bench = _experiment_module("bench")
+  calls = []
+
+  def fake_run_training(cfg, env, policy, keys, hps, task, labels, writer, quiet):
+    calls.append(len(keys))
+    for chunk in range(3):
+      writer.write([dict(env_steps=(chunk + 1) * cfg.num_envs, eval_return=0.0)] * len(keys))
+    return runner.RunResult(None, [], {}, wall_s=1.0, compile_s=10.0 * len(keys),
+                            memory=dict(peak_bytes=2**30 * len(keys)))
+
+  monkeypatch.setattr(runner, "run_training", fake_run_training)
   seen = []
   rows = bench.bench_seed_scaling("smoke", [1, 2], lambda s: None, "point", chunks=2,
-                                  on_rows=lambda rows: seen.append([r["seeds"] for r in rows]))
-  assert seen == [[1], [1, 2]] and [r["seeds"] for r in rows] == [1, 2]
+                                  on_rows=lambda rows: seen.append([dict(r) for r in rows]))
+  assert calls == [1, 2]
+  assert [[r["seeds"] for r in handed] for handed in seen] == [[1], [1, 2]]
+  assert seen[1] == rows and seen[0] == rows[:1]
+  assert [(r["compile_s"], r["chunk_memory_gb"]) for r in rows] == [(10.0, 1.0), (20.0, 2.0)]
 
 
 def test_bench_determinism_is_bitwise_on_the_cpu(bench):
