@@ -27,13 +27,14 @@ $(STAMP): pyproject.toml
 
 # Test files run in TEST_WORKERS processes (pytest-xdist, a test extra), each file's tests in one
 # process so its module fixtures are built once; the processes share one JAX compilation cache
-# (tests/conftest.py). TEST_WORKERS=0, or a Python without xdist, runs them in one process.
+# (tests/conftest.py), which also puts the costliest files first (xdist's own order, by number
+# of tests, is off). TEST_WORKERS=0, or a Python without xdist, runs them in one process.
 # Three on this project's 2-core CPU: a test's single-threaded phases (tracing, starting a
 # process, writing files) leave a core idle that a third fills (2026-12-14: the suite in 12 min
 # 28 s with three, 13 min 49 s with two, in the same tree but for two merged tests).
 TEST_WORKERS ?= 3
 test: $(DEPS) osmesa
-	$(PY_RUN) -m pytest -q --durations=15 $(if $(filter-out 0,$(TEST_WORKERS)),$(shell $(PY_RUN) -c 'import xdist' 2>/dev/null && printf -- '-n %s --dist loadfile' $(TEST_WORKERS)),) tests
+	$(PY_RUN) -m pytest -q --durations=15 $(if $(filter-out 0,$(TEST_WORKERS)),$(shell $(PY_RUN) -c 'import xdist' 2>/dev/null && printf -- '-n %s --dist loadfile --no-loadscope-reorder' $(TEST_WORKERS)),) tests
 
 pretrain: $(DEPS)
 	$(PY_RUN) -m hyperjax pretrain $(COMMON)

@@ -68,3 +68,18 @@ def pytest_pyfunc_call(pyfuncitem):
     pytest.fail(f"in its own process with XLA's fusion emitters:\n{proc.stdout[-6000:]}"
                 f"{proc.stderr[-2000:]}", pytrace=False)
   return True
+
+
+# The files whose tests cost the most start first, so that none of them is left running alone at
+# the end (pytest-xdist hands each worker whole files, in the collection's order: the Makefile
+# turns off its default order, by the number of tests in a file). Per-file seconds of test time
+# in one `make test` run on this project's 2-core CPU, 2026-12-17, three workers: train 1180,
+# bench 970, cli 668, resume 395, hierarchy 288, transfer 253, ant 109 (the rest <100 each). By
+# number of tests test_resume.py came 12th of 17: its eight tests ran alone for the last ~120 s.
+HEAVIEST_FIRST = ("test_train.py", "test_bench.py", "test_cli.py", "test_resume.py",
+                  "test_hierarchy.py", "test_transfer.py", "test_ant.py")
+
+
+def pytest_collection_modifyitems(items):
+  rank = {name: i for i, name in enumerate(HEAVIEST_FIRST)}
+  items.sort(key=lambda item: rank.get(item.path.name, len(rank)))   # stable within a file
