@@ -1,3 +1,4 @@
+import functools
 import os
 import subprocess
 import sys
@@ -5,7 +6,10 @@ import sys
 import pytest
 
 # Tests run on the CPU. Cheap XLA backend optimisation roughly halves compile times (most of a
-# test's cost here) and does not change what is computed.
+# test's cost here) and does not change what is computed. The code it makes runs 4-5x slower,
+# which costs more than it saves in a long training run: those programs are compiled at level 1
+# (the ``long_run_jit`` fixture). The whole suite at level 1 took 1832 s against 1339 s at 0
+# (three workers, this project's 2-core CPU, 2026-12-18).
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
 os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
 _fast_compile = "--xla_backend_optimization_level=0 --xla_llvm_disable_expensive_passes=true"
@@ -47,6 +51,16 @@ if "JAX_COMPILATION_CACHE_DIR" not in os.environ:
   atexit.register(shutil.rmtree, os.environ["JAX_COMPILATION_CACHE_DIR"], True)
   os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0"
   os.environ["JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES"] = "0"
+
+
+@pytest.fixture(scope="session")
+def long_run_jit():
+  """``jax.jit`` for a program that trains for long: XLA's backend optimisation level 1, not
+  the suite's 0. The smoke preset on the point task at 44,800 env steps, compile and run, took
+  22 s against 45 s (this project's 2-core CPU, 2026-12-18); below ~9,000 env steps 0 is
+  faster. It computes in a different order: only for tests that compare nothing bitwise."""
+  import jax
+  return functools.partial(jax.jit, compiler_options={"xla_backend_optimization_level": 1})
 
 
 def pytest_configure(config):

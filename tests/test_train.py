@@ -32,10 +32,10 @@ def _setup(**overrides):
 
 
 @pytest.fixture(scope="module")
-def learned():
+def learned(long_run_jit):
   cfg, env, policy = _setup(steps=44_800)
   trainer = make_train(cfg, env, policy)
-  state, metrics = jax.jit(trainer.train)(jax.random.PRNGKey(0), cfg.hparams(), {})
+  state, metrics = long_run_jit(trainer.train)(jax.random.PRNGKey(0), cfg.hparams(), {})
   return cfg, metrics
 
 
@@ -49,11 +49,11 @@ def test_ddpg_learns_point_source_task(learned):
   assert bool(np.all(metrics["chunks"]["finite"]))
 
 
-def test_distributional_critics_learn_point_source_task():
+def test_distributional_critics_learn_point_source_task(long_run_jit):
   """critic_atoms=51 (C51 critics over the default support [-500, 500]): the same threshold."""
   cfg, env, policy = _setup(steps=44_800, critic_atoms=51)
   trainer = make_train(cfg, env, policy)
-  state, metrics = jax.jit(trainer.train)(jax.random.PRNGKey(0), cfg.hparams(), {})
+  state, metrics = long_run_jit(trainer.train)(jax.random.PRNGKey(0), cfg.hparams(), {})
   returns = np.asarray(metrics["chunks"]["eval_return"])
   final = float(metrics["final"]["eval_return"])
   assert jax.tree.leaves(state.learner.critic["out"])[0].shape[-1] == 51
@@ -274,14 +274,14 @@ def test_chunk_is_traced_once():
   chex.clear_trace_counter()
 
 
-def test_vmap_over_traced_hyperparameters_is_one_program():
+def test_vmap_over_traced_hyperparameters_is_one_program(long_run_jit):
   cfg, env, policy = _setup(steps=9_600)
   trainer = make_train(cfg, env, policy)
   lrs = [1e-4, 3e-3]
   hps = stack_hparams([cfg.hparams().replace(actor_lr=jnp.float32(lr), critic_lr=jnp.float32(lr))
                        for lr in lrs])
   keys = jnp.stack([jax.random.PRNGKey(0)] * 2)
-  train = jax.jit(jax.vmap(trainer.train, in_axes=(0, 0, None)))
+  train = long_run_jit(jax.vmap(trainer.train, in_axes=(0, 0, None)))
   state, metrics = train(keys, hps, {})
   assert train._cache_size() == 1
   # Same seed, different learning rates: different critics.

@@ -77,19 +77,19 @@ def test_hlp_gradient_flows_through_frozen_llp():
 
 
 @pytest.fixture(scope="module")
-def pretrained_llp():
+def pretrained_llp(long_run_jit):
   cfg = make_config("smoke", env="point", steps=44_800)
   env = make_env("point", None, cfg.episode_length)
   policy = make_actor_policy(env.observation_size, env.action_size, cfg.actor_hidden,
                              cfg.layer_norm)
   trainer = make_train(cfg, env, policy)
-  state, metrics = jax.jit(trainer.train)(jax.random.PRNGKey(0), cfg.hparams(), {})
+  state, metrics = long_run_jit(trainer.train)(jax.random.PRNGKey(0), cfg.hparams(), {})
   frozen = {"actor": state.learner.policy, "obs_stats": state.learner.obs_stats}
   assert float(metrics["final"]["eval_return"]) > 250   # it learned to run somewhere
   return cfg, jax.device_get(frozen)
 
 
-def test_hlp_learns_target_directions_above_zeroshot(pretrained_llp):
+def test_hlp_learns_target_directions_above_zeroshot(pretrained_llp, long_run_jit):
   llp_cfg, frozen = pretrained_llp
   base = dict(env="point", steps=32_000, actor_hidden=llp_cfg.actor_hidden,
               layer_norm=llp_cfg.layer_norm, obs_norm=llp_cfg.obs_norm)
@@ -110,7 +110,8 @@ def test_hlp_learns_target_directions_above_zeroshot(pretrained_llp):
                                                           frozen)))(keys, hps)
   policy = make_policy(cfg, llp_cfg, 4, 2)
   trainer = make_train(cfg, env, policy)
-  state, metrics = jax.jit(jax.vmap(trainer.train, in_axes=(0, 0, None)))(keys, hps, frozen)
+  state, metrics = long_run_jit(jax.vmap(trainer.train, in_axes=(0, 0, None)))(keys, hps,
+                                                                               frozen)
 
   zs_ret, hlp_ret = np.asarray(zs["eval_return"]), np.asarray(metrics["final"]["eval_return"])
   jump = np.asarray(metrics["chunks"]["eval_return"][:, 0])
