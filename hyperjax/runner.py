@@ -9,6 +9,7 @@ hyperparameters (the task vector among them) and, for transfer, its own frozen L
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import os
 import sys
@@ -133,9 +134,13 @@ class Compiler:
       a = compiler.add(cfg_a, env, policy_a, keys, hps, frozen)
       b = compiler.add(cfg_b, env, policy_b, keys, hps, frozen)
       compiler.finish()   # a.compiled, b.compiled are ready
+
+  ``compiler_options`` go to XLA for every program compiled here, as ``jax.jit``'s own
+  (``{"xla_backend_optimization_level": 1}``, say); XLA rejects an unknown one when it
+  compiles.
   """
 
-  def __init__(self, max_workers: int | None = None):
+  def __init__(self, max_workers: int | None = None, compiler_options: dict | None = None):
     # XLA's compiler is itself multi-threaded: about one compile per two cores. On this
     # project's 2-core CPU one worker (tracing overlapping one compile) was fastest: 44.1 s for
     # the cpu preset's four programs, against 48.9 s one after the other and 50.3 s with 8.
@@ -143,11 +148,13 @@ class Compiler:
       max_workers = max(1, min(8, (os.cpu_count() or 2) // 2))
     self._t0 = time.perf_counter()
     self._pool = ThreadPoolExecutor(max_workers=max_workers)
+    self._options = dict(compiler_options or {})
     self._jobs = []
     self._batches = []
 
   def _submit(self, programs, name, lowered):
-    self._jobs.append((programs, name, self._pool.submit(lowered.compile)))
+    compile_ = functools.partial(lowered.compile, compiler_options=self._options or None)
+    self._jobs.append((programs, name, self._pool.submit(compile_)))
 
   def add(self, cfg, env, policy, keys, hparams, frozen,
           names: Sequence[str] = PROGRAMS) -> Programs:
@@ -172,9 +179,11 @@ class Compiler:
     return self._batches
 
 
-def prepare(cfg, env, policy, keys, hparams, frozen, names: Sequence[str] = PROGRAMS) -> Programs:
-  """One batch of runs' programs, compiled (concurrently: see ``Compiler``)."""
-  compiler = Compiler()
+def prepare(cfg, env, policy, keys, hparams, frozen, names: Sequence[str] = PROGRAMS,
+            compiler_options: dict | None = None) -> Programs:
+  """One batch of runs' programs, compiled (concurrently, with ``compiler_options``: see
+  ``Compiler``)."""
+  compiler = Compiler(compiler_options=compiler_options)
   programs = compiler.add(cfg, env, policy, keys, hparams, frozen, names)
   compiler.finish()
   return programs

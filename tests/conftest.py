@@ -53,6 +53,15 @@ if "JAX_COMPILATION_CACHE_DIR" not in os.environ:
   os.environ["JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES"] = "0"
 
 
+LONG_RUN_OPTIONS = {"xla_backend_optimization_level": 1}
+
+
+@pytest.fixture(scope="session")
+def long_run_options():
+  """``long_run_jit``'s compiler options, for programs built by ``runner.Compiler``."""
+  return dict(LONG_RUN_OPTIONS)
+
+
 @pytest.fixture(scope="session")
 def long_run_jit():
   """``jax.jit`` for a program that trains for long: XLA's backend optimisation level 1, not
@@ -60,7 +69,7 @@ def long_run_jit():
   22 s against 45 s (this project's 2-core CPU, 2026-12-18); below ~9,000 env steps 0 is
   faster. It computes in a different order: only for tests that compare nothing bitwise."""
   import jax
-  return functools.partial(jax.jit, compiler_options={"xla_backend_optimization_level": 1})
+  return functools.partial(jax.jit, compiler_options=dict(LONG_RUN_OPTIONS))
 
 
 def pytest_configure(config):

@@ -15,7 +15,7 @@ import pytest
 from hyperjax.config import make_config
 from hyperjax.ddpg import make_actor_policy
 from hyperjax.envs import make_env
-from hyperjax.runner import (Compiler, lower_programs, program_memory, run_training,
+from hyperjax.runner import (Compiler, lower_programs, prepare, program_memory, run_training,
                              stack_hparams, unalias)
 from hyperjax.train import eval_env_steps, make_train
 
@@ -170,16 +170,17 @@ def test_eval_groups_are_bounded():
     make_config("smoke", eval_every=384)
 
 
-def test_target_return_and_time_limit_stop_after_the_chunk_and_still_evaluate():
+def test_target_return_and_time_limit_stop_after_the_chunk_and_still_evaluate(long_run_options):
   """``target_return`` stops after the first chunk whose eval mean reaches it (>=), the time
   limit after the first chunk past it; either way the final evaluation runs at the env steps
-  reached, and a target never reached changes nothing (bitwise on the CPU)."""
+  reached, and a target never reached changes nothing (bitwise on the CPU: all of it runs the
+  same programs, compiled at the long runs' level)."""
   cfg, env, policy = _setup(steps=12_800)   # warm-up + 3 chunks of 3,200 env steps
   assert cfg.num_chunks == 3
   keys = jnp.stack([jax.random.PRNGKey(s) for s in (3, 4)])
   hps = stack_hparams([cfg.hparams()] * 2)
   labels = [dict(method="pretrain", direction="any", seed=s) for s in (3, 4)]
-  compiler = Compiler()
+  compiler = Compiler(compiler_options=long_run_options)
   programs = compiler.add(cfg, env, policy, keys, hps, {})
   compiler.finish()
 
@@ -230,6 +231,20 @@ def test_programs_compiled_together_give_the_same_runs():
     alone = run_training(cfg, env, policy, keys, hps, {}, labels, quiet=True)
     chex.assert_trees_all_equal(ahead.state.learner.policy, alone.state.learner.policy)
     assert [r["eval_return"] for r in ahead.rows] == [r["eval_return"] for r in alone.rows]
+
+
+def test_compiler_options_reach_xla_for_every_program(long_run_options):
+  """``Compiler(compiler_options=...)`` compiles each program with them: XLA names an unknown
+  option, and a known one builds the same init (it draws the same params)."""
+  cfg, env, policy = _setup(steps=6_400)
+  keys = jnp.stack([jax.random.PRNGKey(3)])
+  hps = stack_hparams([cfg.hparams()])
+  with pytest.raises(Exception, match="xla_no_such_option"):
+    prepare(cfg, env, policy, keys, hps, {}, names=("init",),
+            compiler_options={"xla_no_such_option": 1})
+  states = [prepare(cfg, env, policy, keys, hps, {}, names=("init",), compiler_options=options)
+            .compiled["init"](keys, hps, {}) for options in (None, long_run_options)]
+  chex.assert_trees_all_close(states[0].learner.policy, states[1].learner.policy)
 
 
 def test_program_memory_counts_the_replay_buffers_of_every_seed():
