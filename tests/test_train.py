@@ -503,10 +503,10 @@ def test_on_gpu_stream_uses_jax_0_11s_function_transform(monkeypatch):
   assert seen == dict(compute_type="gpu_stream:2", out_memory_spaces=jax.memory.Space.Device)
 
 
-def test_env_overlap_learns_point_source_task():
+def test_env_overlap_learns_point_source_task(long_run_jit):
   cfg, env, policy = _setup(steps=44_800, env_overlap="delay")
-  state, metrics = jax.jit(make_train(cfg, env, policy).train)(jax.random.PRNGKey(0),
-                                                              cfg.hparams(), {})
+  state, metrics = long_run_jit(make_train(cfg, env, policy).train)(jax.random.PRNGKey(0),
+                                                                   cfg.hparams(), {})
   returns = np.asarray(metrics["chunks"]["eval_return"])
   final = float(metrics["final"]["eval_return"])
   assert returns[0] < 200 and final > 300, (returns, final)
