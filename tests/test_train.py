@@ -239,7 +239,7 @@ def test_compiler_options_reach_xla_for_every_program(long_run_options):
   cfg, env, policy = _setup(steps=6_400)
   keys = jnp.stack([jax.random.PRNGKey(3)])
   hps = stack_hparams([cfg.hparams()])
-  with pytest.raises(Exception, match="xla_no_such_option"):
+  with pytest.raises(jax.errors.JaxRuntimeError, match="xla_no_such_option"):
     prepare(cfg, env, policy, keys, hps, {}, names=("init",),
             compiler_options={"xla_no_such_option": 1})
   states = [prepare(cfg, env, policy, keys, hps, {}, names=("init",), compiler_options=options)
