@@ -148,12 +148,12 @@ class Compiler:
       max_workers = max(1, min(8, (os.cpu_count() or 2) // 2))
     self._t0 = time.perf_counter()
     self._pool = ThreadPoolExecutor(max_workers=max_workers)
-    self._options = dict(compiler_options or {})
+    self._options = dict(compiler_options) if compiler_options else None
     self._jobs = []
     self._batches = []
 
   def _submit(self, programs, name, lowered):
-    compile_ = functools.partial(lowered.compile, compiler_options=self._options or None)
+    compile_ = functools.partial(lowered.compile, compiler_options=self._options)
     self._jobs.append((programs, name, self._pool.submit(compile_)))
 
   def add(self, cfg, env, policy, keys, hparams, frozen,

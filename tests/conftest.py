@@ -8,7 +8,8 @@ import pytest
 # Tests run on the CPU. Cheap XLA backend optimisation roughly halves compile times (most of a
 # test's cost here) and does not change what is computed. The code it makes runs ~4x slower,
 # which costs more than it saves in a long training run: those programs are compiled at level 1
-# (the ``long_run_jit`` fixture). The whole suite at level 1 took 1832 s against 1339 s at 0
+# (the ``long_run_jit`` fixture; ``long_run_options`` for programs built by ``runner.Compiler``).
+# The whole suite at level 1 took 1832 s against 1339 s at 0
 # (three workers, this project's 2-core CPU, 2026-12-18).
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
 os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")

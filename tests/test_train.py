@@ -233,8 +233,8 @@ def test_programs_compiled_together_give_the_same_runs():
     assert [r["eval_return"] for r in ahead.rows] == [r["eval_return"] for r in alone.rows]
 
 
-def test_compiler_options_reach_xla_for_every_program(long_run_options):
-  """``Compiler(compiler_options=...)`` compiles each program with them: XLA names an unknown
+def test_compiler_options_reach_xla(long_run_options):
+  """``prepare``/``Compiler`` hand ``compiler_options`` to XLA's compile: XLA names an unknown
   option, and a known one builds the same init (it draws the same params)."""
   cfg, env, policy = _setup(steps=6_400)
   keys = jnp.stack([jax.random.PRNGKey(3)])
