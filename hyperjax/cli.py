@@ -136,7 +136,8 @@ def _add_run_options(parser, presets: str, seeds_help: str) -> None:
   parser.add_argument("--deterministic", action="store_true",
                       help="bitwise-reproducible runs on a GPU: adds "
                       f"{DETERMINISTIC_XLA_FLAG} to XLA_FLAGS (same seed and config, same params;"
-                      " without it GPU runs differ in the last bits and then diverge)")
+                      " without it GPU runs differ in the last bits and then diverge; it made"
+                      " the fast preset's chunks 1.73x as long on an H100)")
 
 
 def build_parser() -> argparse.ArgumentParser:
