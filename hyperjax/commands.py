@@ -55,6 +55,9 @@ def pretrain(args) -> str:
     preset = default_preset(args.preset)
     overrides = _config_overrides(args, skip=("steps", "method"))
     cfg = make_config(preset, steps=args.steps, **overrides)
+    if cfg.actor_anchor > 0:
+      raise UsageError("--actor-anchor keeps a transfer's action near its frozen LLP's: "
+                       "pretraining has no LLP (use it with transfer --method hlp or finetune)")
     env = build_env(cfg)
     seeds = [cfg.seed + i for i in range(args.seeds)]
     keys = _keys(seeds)   # a bad seed fails here, before the run directory exists

@@ -19,6 +19,7 @@ from hyperjax.modulation import MODULATIONS
 METHODS = ("hlp", "finetune", "scratch", "zeroshot", "mixture")
 PAPER_METHODS = ("hlp", "finetune", "scratch", "zeroshot")   # what --method all runs
 ENV_OVERLAPS = ("off", "delay", "stream")
+WARMUP_ACTIONS = ("uniform", "policy")
 # An eval episode may span at most this many chunks (the staggered groups of eval envs).
 MAX_EVAL_GROUPS = 8
 
@@ -49,7 +50,13 @@ class Config:
   eval_every: int = _field(1_024_000, "env steps between evaluations (a chunk); a chunk shorter "
                            "than an episode staggers the eval episodes: each spans several "
                            f"chunks (at most {MAX_EVAL_GROUPS}), one ending per chunk")
-  warmup_steps: int = _field(65_536, "env steps of uniform random actions before learning")
+  warmup_steps: int = _field(65_536, "env steps of warm-up actions before learning")
+  warmup_actions: str = _field("uniform", "the warm-up's actions: uniform (random in [-1, "
+                               "1]) or policy (the initial policy's, with the exploration "
+                               "noise: for transfer, the pretrained LLP's own gait)")
+  critic_warmup_steps: int = _field(0, "env steps after the warm-up in which only the critics "
+                                    "learn: the actor (LLP or HLP) is held as it started, so it "
+                                    "follows no gradient of an untrained critic")
   buffer_size: int = _field(4_194_304, "replay capacity in transitions (per seed)")
   batch_size: int = _field(8192, "transitions per gradient update")
   updates_per_step: int = _field(8, "gradient updates per iteration (one step of all envs)")
@@ -95,6 +102,10 @@ class Config:
   reward_scale: float = _field(1.0, "multiplies rewards in the critic target", True)
   # Transfer.
   method: str = _field("hlp", "transfer method: hlp, finetune, scratch or zeroshot")
+  actor_anchor: float = _field(0.0, "transfer (hlp, finetune): weight of a behaviour-cloning "
+                               "term that keeps the env action near the frozen LLP's own, as "
+                               "in TD3+BC: the actor loss is -Q / mean|Q| + actor_anchor * "
+                               "mean((a - a_LLP)^2); 0: off (the paper's eq. 2 and 4)")
   modulation: str = _field("hadamard", "how the HLP changes an LLP layer: "
                            + ", ".join(MODULATIONS))
   modulate_layers: Tuple[int, ...] = _field((), "LLP hidden layers the HLP modulates (empty: all)")
@@ -119,6 +130,11 @@ class Config:
   @property
   def warmup_iters(self) -> int:
     return max(math.ceil(self.warmup_steps / self.num_envs), self.n_step)
+
+  @property
+  def critic_warmup_updates(self) -> int:
+    """Gradient updates (from the first chunk's) before the actor's first step."""
+    return -(-self.critic_warmup_steps // self.num_envs) * self.updates_per_step
 
   @property
   def num_chunks(self) -> int:
@@ -170,8 +186,12 @@ class Config:
                  "lora_rank"):
       if getattr(self, name) <= 0:
         raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
-    if self.warmup_steps < 0:
-      raise ValueError(f"warmup_steps must be >= 0, got {self.warmup_steps}")
+    for name in ("warmup_steps", "critic_warmup_steps"):
+      if getattr(self, name) < 0:
+        raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+    if self.warmup_actions not in WARMUP_ACTIONS:
+      raise ValueError(f"unknown warmup_actions {self.warmup_actions!r}: expected one of "
+                       f"{', '.join(WARMUP_ACTIONS)}")
     if not 0.0 < self.gamma < 1.0:
       raise ValueError(f"gamma must be in (0, 1), got {self.gamma}")
     if not 0.0 < self.tau <= 1.0:
@@ -180,7 +200,7 @@ class Config:
       if not (getattr(self, name) > 0 and math.isfinite(getattr(self, name))):
         raise ValueError(f"{name} must be a positive finite number, got {getattr(self, name)}")
     for name in ("expl_noise", "target_noise", "target_noise_clip", "reward_scale",
-                 "max_grad_norm"):
+                 "max_grad_norm", "actor_anchor"):
       value = getattr(self, name)
       if not (value >= 0 and math.isfinite(value)):
         raise ValueError(f"{name} must be a finite number >= 0, got {value}")
@@ -202,6 +222,13 @@ class Config:
     if self.num_chunks < 1:
       raise ValueError(f"steps={self.steps} is too few for one evaluation chunk after warm-up: "
                        f"need more than the warm-up's {self.warmup_iters * self.num_envs}")
+    if self.critic_warmup_steps >= self.total_steps - self.warmup_iters * self.num_envs:
+      after = self.total_steps - self.warmup_iters * self.num_envs
+      raise ValueError(f"critic_warmup_steps={self.critic_warmup_steps} leaves the actor no "
+                       f"step to learn in: the run has {after} env steps after its warm-up")
+    if self.actor_anchor > 0 and self.method in ("scratch", "mixture"):
+      raise ValueError(f"actor_anchor keeps the action near one frozen LLP's: it applies to "
+                       f"the methods hlp and finetune, not {self.method}")
     if self.env_overlap not in ENV_OVERLAPS:
       raise ValueError(f"unknown env_overlap {self.env_overlap!r}: expected one of "
                        f"{', '.join(ENV_OVERLAPS)}")

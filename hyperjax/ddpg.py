@@ -11,6 +11,9 @@ Equations (paper section 3.1; STYLE 9):
   ``gamma`` becomes ``gamma^m`` (see ``buffer.Batch``). Truncated transitions are bootstrapped.
 - eq. 2 / eq. 4, actor: ascend ``mean_j mean Q_j(s, pi(s))`` w.r.t. the trained parameters only
   (for the HLP: ``Q(s, pi(s; theta_pi, mu(s; theta_mu)))`` w.r.t. ``theta_mu``).
+- ``actor_anchor`` > 0 (transfer only, off by default): the actor loss of TD3+BC (Fujimoto &
+  Gu, 2021) with the frozen LLP's action as the behaviour, ``-mean Q / sg(mean |Q|) +
+  actor_anchor * mean((pi(s) - pi_LLP(s))^2)``.
 - targets: Polyak averaging, ``optax.incremental_update``.
 - ``critic_atoms`` > 0 (off by default): distributional critics (C51, as in FastTD3). Each
   critic predicts a categorical distribution over ``critic_atoms`` evenly spaced returns in
@@ -41,6 +44,7 @@ class Policy(NamedTuple):
   apply: Callable       # (params, frozen, obs, obs_stats | None) -> env action in [-1, 1]
   init_obs_stats: Callable  # (frozen) -> RunningStats: where observation statistics start
   trainable: bool = True    # False: evaluated only (zero-shot)
+  anchor: Callable | None = None   # (frozen, obs) -> the frozen LLP's own env action (transfer)
 
 
 def make_actor_policy(obs_size: int, action_size: int, hidden, use_layer_norm: bool,
@@ -128,12 +132,23 @@ def make_losses(cfg, policy: Policy):
     return loss, {"critic_loss": loss, "q": mean_of(jnp.exp(log_probs)).mean(),
                   "target_q": mean_of(target).mean()}
 
+  if cfg.actor_anchor > 0 and policy.trainable and policy.anchor is None:
+    raise ValueError("actor_anchor needs a policy that starts from a frozen LLP (transfer "
+                     "with --method hlp or finetune)")
+
   def actor_loss_fn(policy_params, learner: LearnerState, frozen, batch: Batch):
-    """Eq. 2 (LLP) / eq. 4 (HLP): minus the critics' mean value of the policy's env action."""
+    """Eq. 2 (LLP) / eq. 4 (HLP): minus the critics' mean value of the policy's env action.
+    With ``actor_anchor`` (TD3+BC's form): that value over its mean magnitude (no gradient
+    through the scale), plus ``actor_anchor`` times the mean squared distance of the action
+    from the frozen LLP's."""
     stats = stats_of(learner)
     action = policy.apply(policy_params, frozen, batch.obs, stats)
     q = q_values(learner.critic, normalize(stats, batch.obs), action)
     loss = -q.mean()
+    if cfg.actor_anchor > 0:
+      scale = jax.lax.stop_gradient(jnp.maximum(jnp.abs(q).mean(), 1e-6))
+      llp_action = jax.lax.stop_gradient(policy.anchor(frozen, batch.obs))
+      loss = loss / scale + cfg.actor_anchor * jnp.mean(jnp.square(action - llp_action))
     return loss, {"actor_loss": loss}
 
   return critic_loss_fn, actor_loss_fn
@@ -194,11 +209,18 @@ def make_update(cfg, policy: Policy):
       with jax.named_scope("actor_adam"):
         params, opt = _sgd_step(tx, learner.policy, learner.policy_opt, grads, hp.actor_lr, flat)
       with jax.named_scope("polyak"):
+        actor = dict(policy=params, policy_opt=opt,
+                     policy_target=_polyak(params, learner.policy_target, hp.tau, flat))
+        on = jnp.ones(())
+        if cfg.critic_warmup_updates:
+          # The critic warm-up: until its last update a select keeps the actor's state bitwise.
+          on = (learner.updates > cfg.critic_warmup_updates).astype(jnp.float32)
+          held = dict(policy=learner.policy, policy_opt=learner.policy_opt,
+                      policy_target=learner.policy_target)
+          actor = jax.tree.map(lambda new, old: jnp.where(on > 0, new, old), actor, held)
         learner = learner.replace(
-            policy=params, policy_opt=opt,
-            policy_target=_polyak(params, learner.policy_target, hp.tau, flat),
-            critic_target=_polyak(learner.critic, learner.critic_target, hp.tau, flat))
-      return learner, loss, jnp.ones(())
+            **actor, critic_target=_polyak(learner.critic, learner.critic_target, hp.tau, flat))
+      return learner, loss * on, on
 
     def skip(learner):
       return learner, jnp.zeros(()), jnp.zeros(())

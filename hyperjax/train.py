@@ -1,8 +1,9 @@
 """The trainer: one compiled program, ``train(key, hparams, frozen) -> (state, metrics)``.
 
-``init`` -> ``warmup`` (random actions, a ``lax.scan``) -> ``lax.scan`` over evaluation chunks,
-each a ``lax.scan`` over iterations (one step of all envs, a buffer write, ``updates_per_step``
-gradient updates) -> a final evaluation. Pure and jittable: ``jax.jit(jax.vmap(train))`` runs
+``init`` -> ``warmup`` (random actions or the initial policy's, a ``lax.scan``) -> ``lax.scan``
+over evaluation chunks, each a ``lax.scan`` over iterations (one step of all envs, a buffer
+write, ``updates_per_step`` gradient updates; with a critic warm-up, the actor's first updates
+held) -> a final evaluation. Pure and jittable: ``jax.jit(jax.vmap(train))`` runs
 many seeds, traced hyperparameters and task directions as one program. The CLI drives the same
 ``chunk`` function from a host loop (progress, logs, checkpoints) and gets the same numbers.
 
@@ -215,13 +216,27 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
   # The env step as a call XLA puts on GPU stream 1 (``compute_on``; ignored off a GPU).
   chunk_step = on_gpu_stream(step_fn, 1) if cfg.env_overlap == "stream" else step_fn
 
+  def noise_std(hp: HParams):
+    if num_envs == 1:
+      return hp.expl_noise[None]
+    frac = jnp.arange(num_envs, dtype=jnp.float32) / (num_envs - 1)
+    return hp.expl_noise_min + (hp.expl_noise - hp.expl_noise_min) * frac
+
   def warmup(state: TrainState, hp: HParams, frozen) -> TrainState:
-    """``warmup_iters`` steps of uniform random actions: fills the buffer and the obs statistics."""
+    """``warmup_iters`` steps of the warm-up's actions (uniform random, or the initial policy's
+    with the training envs' exploration noise): fills the buffer and the obs statistics. The
+    eval envs' actions are uniform either way (their episodes restart with the first chunk)."""
+    std = noise_std(hp)[:, None]
 
     def body(state, _):
       key, key_action = jax.random.split(state.key)
       action = jax.random.uniform(key_action, (num_envs + num_eval_all, action_size),
                                   minval=-1.0, maxval=1.0)
+      if cfg.warmup_actions == "policy":
+        own = policy.apply(state.learner.policy, frozen, state.env_state.obs[:num_envs],
+                           stats_of(state.learner))
+        noise = std * jax.random.normal(jax.random.fold_in(key_action, 1), own.shape)
+        action = action.at[:num_envs].set(jnp.clip(own + noise, -1.0, 1.0))
       next_env_state = step_fn(state.env_state, action)
       return write(state.replace(key=key), state.env_state, next_env_state, action), None
 
@@ -248,12 +263,6 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
       info["task"] = back(info["first_task"], info["task"])
     return env_state.replace(pipeline_state=pipeline_state,
                              obs=back(info["first_obs"], env_state.obs), info=info)
-
-  def noise_std(hp: HParams):
-    if num_envs == 1:
-      return hp.expl_noise[None]
-    frac = jnp.arange(num_envs, dtype=jnp.float32) / (num_envs - 1)
-    return hp.expl_noise_min + (hp.expl_noise - hp.expl_noise_min) * frac
 
   def eval_actions(evaluation: EvalState, frozen, obs):
     """Each group's snapshot acting deterministically on its eval envs' observations."""

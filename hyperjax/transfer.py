@@ -9,6 +9,8 @@
 - ``scratch``: the same DDPG from a random actor.
 - ``zeroshot``: the frozen LLP, evaluated only.
 Exploration noise is added to the *env* action for every method (``train.chunk``).
+``actor_anchor`` > 0 adds a behaviour-cloning term to the hlp's and finetune's actor loss that
+keeps their env action near the frozen LLP's own (``ddpg.make_losses``; ``Policy.anchor``).
 """
 
 from __future__ import annotations
@@ -60,17 +62,22 @@ def make_policy(cfg, llp_cfg, obs_size: int, action_size: int, num_llps: int = 1
   ``hlp`` with ``levels > 2`` is a cascade, ``mixture`` softly indexes ``num_llps`` LLPs
   (``hyperjax.hierarchy``)."""
   from hyperjax import hierarchy
+  def llp_action(frozen, obs):   # what hlp and finetune start from: the actor_anchor's target
+    stats = frozen["obs_stats"] if llp_cfg.obs_norm else None
+    return networks.actor_apply(frozen["actor"], normalize(stats, obs))
+
   if cfg.method == "hlp" and cfg.levels > 2:
-    return hierarchy.make_cascade_policy(cfg, llp_cfg, obs_size, cfg.levels)
+    return hierarchy.make_cascade_policy(cfg, llp_cfg, obs_size, cfg.levels)._replace(
+        anchor=llp_action)
   if cfg.method == "hlp":
-    return make_hlp_policy(cfg, llp_cfg, obs_size)
+    return make_hlp_policy(cfg, llp_cfg, obs_size)._replace(anchor=llp_action)
   if cfg.method == "mixture":
     return hierarchy.make_mixture_policy(cfg, llp_cfg, obs_size, action_size, num_llps)
   if cfg.method == "scratch":
     return make_actor_policy(obs_size, action_size, cfg.actor_hidden, cfg.layer_norm)
   if cfg.method == "finetune":
     return make_actor_policy(obs_size, action_size, llp_cfg.actor_hidden, llp_cfg.layer_norm,
-                             from_llp=True)
+                             from_llp=True)._replace(anchor=llp_action)
   if cfg.method == "zeroshot":
     base = make_actor_policy(obs_size, action_size, llp_cfg.actor_hidden, llp_cfg.layer_norm,
                              from_llp=True)

@@ -405,6 +405,11 @@ def _bad_cases():
       ("render-out-under-a-file", ["render", "--run", "{llp}", "--out",
                                    "{existing}/keep.txt/video"]),
       ("cpu-preset", ["pretrain", "--steps", "1"]),   # no --preset: the CPU preset, then invalid
+      ("pretrain-actor-anchor", ["pretrain", *POINT, "--actor-anchor", "2.5"]),
+      ("transfer-anchor-mixture", ["transfer", "--dir", "+x", "--preset", "smoke", *llp,
+                                   "--method", "mixture", "--actor-anchor", "1"]),
+      ("transfer-critic-warmup-too-long", ["transfer", "--dir", "+x", "--preset", "smoke", *llp,
+                                           "--critic-warmup-steps", "1000000"]),
   ]
   return cases
 
@@ -430,6 +435,9 @@ EXPECTED_IN_MESSAGE = {
     "time-limit-0": "--time-limit must be a positive number of seconds, got 0.0",
     "target-return-nan": "--target-return must be a finite number, got nan",
     "transfer-target-return-inf": "--target-return must be a finite number, got inf",
+    "pretrain-actor-anchor": "pretraining has no LLP",
+    "transfer-anchor-mixture": "hlp and finetune, not mixture",
+    "transfer-critic-warmup-too-long": "leaves the actor no step to learn in",
 }
 
 
@@ -550,6 +558,7 @@ ALWAYS_INVALID = [
     ("--actor-hidden", "()"), ("--critic-hidden", "0,64"), ("--modulate-layers", "7"),
     ("--seeds", "0"), ("--num-envs", "many"), ("--obs-norm", "maybe"), ("--no-such-flag", "1"),
     ("--expl-noise", "-1"), ("--reward-scale", "nan"), ("--max-grad-norm", "-1"),
+    ("--warmup-actions", "random"), ("--critic-warmup-steps", "-1"),
 ]
 JUNK = ["", " ", "abc", "1e400", "-inf", "1,2", "()", "none", "true", "off", "x", "+x", "-x", "+z",
         "ü", "--", "1_000", "0x10", "64x64"]

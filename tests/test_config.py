@@ -42,3 +42,25 @@ def test_traced_fields_are_the_hparams_vmap_sweeps():
   hp = make_config("smoke", gamma=0.95).hparams()
   assert float(hp.gamma) == pytest.approx(0.95)
   assert float(hp.expl_noise_min) == pytest.approx(float(hp.expl_noise))   # negative: same
+
+
+def test_warmup_options_are_checked_with_one_line_errors():
+  # smoke: 12,800 env steps, 3,200 of them the warm-up, so 9,600 for the critic warm-up and after.
+  assert make_config("smoke", critic_warmup_steps=9_599).critic_warmup_updates == 600
+  with pytest.raises(ValueError, match=r"^critic_warmup_steps=9600 leaves the actor no step to "
+                                       r"learn in: the run has 9600 env steps after its warm-up$"):
+    make_config("smoke", critic_warmup_steps=9_600)
+  with pytest.raises(ValueError, match=r"^critic_warmup_steps must be >= 0, got -1$"):
+    make_config("smoke", critic_warmup_steps=-1)
+  with pytest.raises(ValueError, match=r"^unknown warmup_actions 'random': expected one of "
+                                       r"uniform, policy$"):
+    make_config("smoke", warmup_actions="random")
+
+
+def test_actor_anchor_is_for_hlp_and_finetune_only():
+  assert make_config("smoke", method="finetune", actor_anchor=2.5).actor_anchor == 2.5
+  with pytest.raises(ValueError, match=r"^actor_anchor keeps the action near one frozen LLP's: "
+                                       r"it applies to the methods hlp and finetune, not mixture$"):
+    make_config("smoke", method="mixture", actor_anchor=1.0)
+  with pytest.raises(ValueError, match=r"^actor_anchor must be a finite number >= 0, got -1.0$"):
+    make_config("smoke", actor_anchor=-1.0)

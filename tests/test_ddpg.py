@@ -76,6 +76,24 @@ def test_actor_loss_is_minus_mean_q():
   np.testing.assert_allclose(loss, -(3.5 + 1.5) / 2, rtol=1e-6)
 
 
+def test_anchored_actor_loss_and_gradient_match_hand_computation():
+  # TD3+BC's form, the behaviour action -0.1 (the frozen LLP's, here a constant): pi(s) = 0.5,
+  # Q1 = 3.5, Q2 = 1.5, so -mean Q / mean |Q| + 2 * (0.5 + 0.1)^2 = -1 + 0.72.
+  cfg, policy, learner, hp = _setup(actor_anchor=2.0)
+  anchored = policy._replace(anchor=lambda frozen, obs: jnp.full(obs.shape[:-1] + (1,), -0.1))
+  _, actor_loss = make_losses(cfg, anchored)
+  loss, _ = actor_loss(learner.policy, learner, {}, _batch(0.9))
+  np.testing.assert_allclose(loss, -1.0 + 0.72, rtol=1e-6)
+  # d loss / d a = -(2 + 1) / 2 / 2.5 + 2 * 2 * 0.6 = 1.8 (no gradient through the 1 / mean |Q|
+  # scale: with it the Q term's would cancel), and d a / d b_out = 1 - tanh(b)^2 = 0.75.
+  grads = jax.grad(lambda p: actor_loss(p, learner, {}, _batch(0.9))[0])(learner.policy)
+  np.testing.assert_allclose(grads["out"]["bias"], [1.8 * 0.75], rtol=1e-5)
+  with pytest.raises(ValueError, match=r"^actor_anchor needs a policy that starts from a frozen "
+                                       r"LLP \(transfer with --method hlp or finetune\)$"):
+    make_losses(cfg, policy)
+  make_losses(cfg, policy._replace(trainable=False))   # zero-shot: no actor loss to anchor
+
+
 @pytest.mark.parametrize("delay", [1, 2])
 def test_polyak_targets_and_policy_delay(delay):
   cfg, policy, learner, hp = _setup(policy_delay=delay)

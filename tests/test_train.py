@@ -333,6 +333,54 @@ def test_static_actor_schedule_matches_the_cond_schedule(unroll):
 
 
 @pytest.mark.parametrize("static", [True, False])
+def test_critic_warmup_holds_the_actor_bitwise_then_releases_it(static):
+  # critic_warmup_steps=3,200 of the smoke preset's 32 envs: 100 iterations x 2 updates, the
+  # whole first chunk. The critics learn in it; the actor's params, Adam state and target stay
+  # bitwise as they started (both actor schedules), and the second chunk moves them.
+  cfg, env, policy = _setup(critic_warmup_steps=3_200)
+  assert cfg.critic_warmup_updates == 200 == cfg.iters_per_chunk * cfg.updates_per_step
+  trainer = make_train(cfg, env, policy, static_delay=static)
+  hp, chunk = cfg.hparams(), jax.jit(trainer.chunk)
+  start = jax.jit(trainer.warmup)(trainer.init(jax.random.PRNGKey(2), hp, {}), hp, {})
+  first, m1 = chunk(start, hp, {})
+  second, m2 = chunk(first, hp, {})
+  held = lambda s: (s.learner.policy, s.learner.policy_opt, s.learner.policy_target)
+  for x, y in zip(jax.tree.leaves(held(first)), jax.tree.leaves(held(start))):
+    np.testing.assert_array_equal(x, y)
+  assert float(m1["actor_loss"]) == 0.0 and float(m2["actor_loss"]) != 0.0
+  moved = lambda a, b: any(not np.array_equal(x, y)
+                           for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)))
+  assert moved(first.learner.critic, start.learner.critic)
+  assert moved(first.learner.critic_target, start.learner.critic_target)
+  assert moved(second.learner.policy, first.learner.policy)
+  assert int(second.learner.updates) == 400
+
+
+def test_policy_warmup_writes_the_initial_policys_actions_with_its_noise():
+  # warmup_actions=policy: the buffer's warm-up actions are the initial actor's on the written
+  # observations (obs_norm off, so no running statistics in between), plus the exploration noise
+  # (std 0.3 for every env here), clipped to [-1, 1]; uniform: random actions, not the actor's.
+  def warm(**overrides):
+    cfg, env, policy = _setup(obs_norm=False, expl_noise_min=-1.0, **overrides)
+    trainer = make_train(cfg, env, policy)
+    hp = cfg.hparams()
+    state = jax.jit(trainer.warmup)(trainer.init(jax.random.PRNGKey(4), hp, {}), hp, {})
+    rows = int(state.buffer.count)
+    assert rows == cfg.warmup_iters == 100
+    data = jax.tree.map(lambda x: np.asarray(x[:rows]), state.buffer.data)
+    own = np.asarray(policy.apply(state.learner.policy, {}, data["obs"], None))
+    return data["action"], own
+
+  action, own = warm(warmup_actions="policy", expl_noise=0.0)
+  np.testing.assert_allclose(action, np.clip(own, -1.0, 1.0), atol=1e-6)
+  action, own = warm(warmup_actions="policy", expl_noise=0.3)
+  inside = np.abs(action) < 0.999   # not clipped
+  assert 0.27 < np.std((action - own)[inside]) < 0.33
+  action, own = warm(warmup_actions="uniform")
+  assert np.abs(action - own).mean() > 0.3 and 0.45 < np.abs(action).mean() < 0.55
+
+
+@pytest.mark.parametrize("static", [True, False])
 def test_presampled_batches_are_the_per_update_batches(static):
   # All of an iteration's batches drawn before its updates (one vmapped sample) must give the
   # updates exactly the batches they drew one at a time: same learner after the iteration.

@@ -89,6 +89,27 @@ def pretrained_llp(long_run_jit):
   return cfg, jax.device_get(frozen)
 
 
+@pytest.mark.parametrize("method", ["hlp", "finetune"])
+def test_actor_anchor_is_the_frozen_llps_action_where_the_policy_starts(method):
+  # The behaviour action of actor_anchor is the LLP's own, which both methods start from: at
+  # init the anchor term and its gradient are zero; a moved policy is pulled back.
+  cfg, llp_cfg = _cfgs(actor_anchor=1.0)
+  cfg = dataclasses.replace(cfg, method=method)
+  frozen = _random_llp(jax.random.PRNGKey(3))
+  policy = make_policy(cfg, llp_cfg, 4, 2)
+  params, stats = policy.init(jax.random.PRNGKey(4), frozen), policy.init_obs_stats(frozen)
+  obs = jax.random.normal(jax.random.PRNGKey(5), (6, 4))
+  np.testing.assert_allclose(policy.anchor(frozen, obs), policy.apply(params, frozen, obs, stats),
+                             atol=1e-6)
+  distance = lambda p: jnp.mean(jnp.square(policy.apply(p, frozen, obs, stats)
+                                           - policy.anchor(frozen, obs)))
+  moved = jax.tree.map(lambda x: x + 0.3, params)
+  assert float(distance(moved)) > 1e-3
+  grads = jax.grad(distance)(moved)
+  stepped = jax.tree.map(lambda p, g: p - 0.05 * g, moved, grads)
+  assert float(distance(stepped)) < float(distance(moved))
+
+
 def test_hlp_learns_target_directions_above_zeroshot(pretrained_llp, long_run_jit):
   llp_cfg, frozen = pretrained_llp
   base = dict(env="point", steps=32_000, actor_hidden=llp_cfg.actor_hidden,
