@@ -10,6 +10,7 @@
 #   2: the transfer goal run: 4 directions x {hlp, finetune} x 5 seeds x 1.04M env steps (the
 #      preset's 1,024,000 rounded up to whole chunks), one command; both methods' programs
 #      compile together before the first runs. Its command wall-clock is the goal's number.
+#      TR_ARGS="--actor-lr 3e-6 ...": more transfer options (also for stage 1's zero-shot run).
 #   3: the zero-shot evaluation again (ZEROSHOT=0 skips it); Brax's own PPO and SAC
 #      time-to-threshold on the same env and card, next to our pretrain run (PPO_CAP, SAC_CAP s;
 #      BRAX=ppo or BRAX=sac runs one of them; OURS_RUN=runs/tune-A-base takes ours from another
@@ -31,13 +32,16 @@ fi
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader 2>/dev/null || true
 python -c "import jax; print('jax', jax.__version__, jax.devices()[0].device_kind)"
 date -u +%FT%TZ
-LLP_TGZ=${LLP_TGZ:-gpu-carry/pre.tgz}   # the fourth session's timed LLP: docs/gpu-2026-12-13-s4/pre.tgz
+# The fourth session's timed LLP: docs/gpu-2026-12-13-s4/pre.tgz; the thirty-sixth's, which passed
+# 6,000: docs/gpu-2026-12-21-s36/pre.tgz.
+LLP_TGZ=${LLP_TGZ:-gpu-carry/pre.tgz}
 [ -d runs/pre/llp ] || { [ -f "$LLP_TGZ" ] && tar xzf "$LLP_TGZ"; }
 
 transfer() {   # METHODS OUTDIR TIMEOUT
   local t0; t0=$(date +%s)
   timeout "$3" python -m hyperjax transfer --dir all --method "$1" --llp runs/pre $TR \
-    --seeds "${SEEDS:-5}" --out "$2" --force --time-limit "$TCAP" --ckpt-every 0 2>&1 \
+    --seeds "${SEEDS:-5}" --out "$2" --force --time-limit "$TCAP" --ckpt-every 0 \
+    ${TR_ARGS:-} 2>&1 \
     | tee "$OUT/$(basename "$2").log"
   echo "transfer $1 command wall: $(( $(date +%s) - t0 )) s" | tee -a "$OUT/$(basename "$2").log"
   # Config and metrics only: 20 runs' params can pass the 16 MB a returned file may have (the
