@@ -106,6 +106,9 @@ class Config:
                                "term that keeps the env action near the frozen LLP's own, as "
                                "in TD3+BC: the actor loss is -Q / mean|Q| + actor_anchor * "
                                "mean((a - a_LLP)^2); 0: off (the paper's eq. 2 and 4)")
+  actor_anchor_decay_steps: int = _field(0, "env steps after the warm-up over which actor_anchor "
+                                         "falls linearly to 0, as in TD3-BC's online "
+                                         "fine-tuning (Beeson & Montana, 2022); 0: constant")
   modulation: str = _field("hadamard", "how the HLP changes an LLP layer: "
                            + ", ".join(MODULATIONS))
   modulate_layers: Tuple[int, ...] = _field((), "LLP hidden layers the HLP modulates (empty: all)")
@@ -135,6 +138,11 @@ class Config:
   def critic_warmup_updates(self) -> int:
     """Gradient updates (from the first chunk's) before the actor's first step."""
     return -(-self.critic_warmup_steps // self.num_envs) * self.updates_per_step
+
+  @property
+  def anchor_decay_updates(self) -> int:
+    """Gradient updates (from the first chunk's) over which ``actor_anchor`` falls to 0."""
+    return -(-self.actor_anchor_decay_steps // self.num_envs) * self.updates_per_step
 
   @property
   def num_chunks(self) -> int:
@@ -186,7 +194,7 @@ class Config:
                  "lora_rank"):
       if getattr(self, name) <= 0:
         raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
-    for name in ("warmup_steps", "critic_warmup_steps"):
+    for name in ("warmup_steps", "critic_warmup_steps", "actor_anchor_decay_steps"):
       if getattr(self, name) < 0:
         raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
     if self.warmup_actions not in WARMUP_ACTIONS:

@@ -13,7 +13,8 @@ Equations (paper section 3.1; STYLE 9):
   (for the HLP: ``Q(s, pi(s; theta_pi, mu(s; theta_mu)))`` w.r.t. ``theta_mu``).
 - ``actor_anchor`` > 0 (transfer only, off by default): the actor loss of TD3+BC (Fujimoto &
   Gu, 2021) with the frozen LLP's action as the behaviour, ``-mean Q / sg(mean |Q|) +
-  actor_anchor * mean((pi(s) - pi_LLP(s))^2)``.
+  actor_anchor * mean((pi(s) - pi_LLP(s))^2)``; ``actor_anchor_decay_steps`` lowers the weight
+  linearly to 0 over that many env steps.
 - targets: Polyak averaging, ``optax.incremental_update``.
 - ``critic_atoms`` > 0 (off by default): distributional critics (C51, as in FastTD3). Each
   critic predicts a categorical distribution over ``critic_atoms`` evenly spaced returns in
@@ -148,7 +149,11 @@ def make_losses(cfg, policy: Policy):
     if cfg.actor_anchor > 0:
       scale = jax.lax.stop_gradient(jnp.maximum(jnp.abs(q).mean(), 1e-6))
       llp_action = jax.lax.stop_gradient(policy.anchor(frozen, batch.obs))
-      loss = loss / scale + cfg.actor_anchor * jnp.mean(jnp.square(action - llp_action))
+      weight = jnp.float32(cfg.actor_anchor)
+      if cfg.anchor_decay_updates:   # linearly to 0 over the first anchor_decay_updates updates
+        left = 1.0 - learner.updates.astype(jnp.float32) / cfg.anchor_decay_updates
+        weight = weight * jnp.clip(left, 0.0, 1.0)
+      loss = loss / scale + weight * jnp.mean(jnp.square(action - llp_action))
     return loss, {"actor_loss": loss}
 
   return critic_loss_fn, actor_loss_fn

@@ -64,3 +64,5 @@ def test_actor_anchor_is_for_hlp_and_finetune_only():
     make_config("smoke", method="mixture", actor_anchor=1.0)
   with pytest.raises(ValueError, match=r"^actor_anchor must be a finite number >= 0, got -1.0$"):
     make_config("smoke", actor_anchor=-1.0)
+  with pytest.raises(ValueError, match=r"^actor_anchor_decay_steps must be >= 0, got -1$"):
+    make_config("smoke", actor_anchor_decay_steps=-1)

@@ -88,6 +88,17 @@ def test_anchored_actor_loss_and_gradient_match_hand_computation():
   # scale: with it the Q term's would cancel), and d a / d b_out = 1 - tanh(b)^2 = 0.75.
   grads = jax.grad(lambda p: actor_loss(p, learner, {}, _batch(0.9))[0])(learner.policy)
   np.testing.assert_allclose(grads["out"]["bias"], [1.8 * 0.75], rtol=1e-5)
+  # actor_anchor_decay_steps=3,200 of 32 envs x 2 updates per step: the weight 2 falls to 0
+  # over 200 updates, so 1 at update 100 and 0 from update 200 on.
+  cfg = make_config("smoke", env="point", obs_norm=False, layer_norm=False, actor_hidden=(1,),
+                    critic_hidden=(1,), target_noise=0.0, actor_anchor=2.0,
+                    actor_anchor_decay_steps=3_200)
+  assert cfg.anchor_decay_updates == 200
+  _, decaying = make_losses(cfg, anchored)
+  for updates, weight in ((0, 2.0), (100, 1.0), (200, 0.0), (900, 0.0)):
+    at = learner.replace(updates=jnp.int32(updates))
+    np.testing.assert_allclose(decaying(at.policy, at, {}, _batch(0.9))[0], -1.0 + weight * 0.36,
+                               rtol=1e-6, atol=1e-7)
   with pytest.raises(ValueError, match=r"^actor_anchor needs a policy that starts from a frozen "
                                        r"LLP \(transfer with --method hlp or finetune\)$"):
     make_losses(cfg, policy)
