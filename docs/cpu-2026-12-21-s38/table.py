@@ -8,7 +8,7 @@ import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 NAMES = ["base", "fix", "lr3e5-base", "lr3e5-fix", "cw96k-lr3e5", "lr3e6-fix", "anchor04",
-         "anchor1", "anchor4", "anchor4-mx-py", "anchor1-mx"]
+         "anchor1", "anchor4", "anchor4-mx-py", "anchor1-mx", "decay"]
 for name in sys.argv[1:] or NAMES:
   rows = list(csv.DictReader(open(os.path.join(HERE, f"{name}-metrics.csv"))))
   runs = collections.defaultdict(list)
