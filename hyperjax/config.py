@@ -134,15 +134,19 @@ class Config:
   def warmup_iters(self) -> int:
     return max(math.ceil(self.warmup_steps / self.num_envs), self.n_step)
 
+  def _updates_in(self, env_steps: int) -> int:
+    """Gradient updates, counted from the first chunk's, of ``env_steps`` after the warm-up."""
+    return -(-env_steps // self.num_envs) * self.updates_per_step
+
   @property
   def critic_warmup_updates(self) -> int:
-    """Gradient updates (from the first chunk's) before the actor's first step."""
-    return -(-self.critic_warmup_steps // self.num_envs) * self.updates_per_step
+    """Gradient updates before the actor's first step."""
+    return self._updates_in(self.critic_warmup_steps)
 
   @property
   def anchor_decay_updates(self) -> int:
-    """Gradient updates (from the first chunk's) over which ``actor_anchor`` falls to 0."""
-    return -(-self.actor_anchor_decay_steps // self.num_envs) * self.updates_per_step
+    """Gradient updates over which ``actor_anchor`` falls to 0."""
+    return self._updates_in(self.actor_anchor_decay_steps)
 
   @property
   def num_chunks(self) -> int:

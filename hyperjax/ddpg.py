@@ -219,10 +219,11 @@ def make_update(cfg, policy: Policy):
         on = jnp.ones(())
         if cfg.critic_warmup_updates:
           # The critic warm-up: until its last update a select keeps the actor's state bitwise.
-          on = (learner.updates > cfg.critic_warmup_updates).astype(jnp.float32)
+          live = learner.updates > cfg.critic_warmup_updates
           held = dict(policy=learner.policy, policy_opt=learner.policy_opt,
                       policy_target=learner.policy_target)
-          actor = jax.tree.map(lambda new, old: jnp.where(on > 0, new, old), actor, held)
+          actor = jax.tree.map(lambda new, old: jnp.where(live, new, old), actor, held)
+          on = live.astype(jnp.float32)
         learner = learner.replace(
             **actor, critic_target=_polyak(learner.critic, learner.critic_target, hp.tau, flat))
       return learner, loss * on, on

@@ -54,6 +54,7 @@ from hyperjax import networks
 from hyperjax.ddpg import Policy
 from hyperjax.modulation import Modulation, get_modulation
 from hyperjax.normalize import RunningStats, normalize
+from hyperjax.transfer import llp_apply
 
 Targets = Mapping[int, tuple[Modulation, int, int]]   # {layer: (variant, fan_in, fan_out)}
 
@@ -212,8 +213,7 @@ def make_cascade_policy(cfg, llp_cfg, obs_size: int, levels: int,
       else:
         level_params, level_x = params[f"level_{k}"], x
       theta = hyper_apply_modulated(level_params, level_x, specs[k - 1].targets, theta)
-    llp_obs = normalize(frozen["obs_stats"] if llp_obs_norm else None, obs)
-    return networks.actor_apply(frozen["actor"], llp_obs, theta)
+    return llp_apply(frozen, obs, llp_obs_norm, theta)
 
   def init_obs_stats(frozen):
     return jax.tree.map(jnp.array, frozen["obs_stats"])

@@ -38,6 +38,13 @@ def modulation_targets(cfg, llp_cfg, obs_size: int) -> dict:
   return {i: (variant, *sizes[i]) for i in layers}
 
 
+def llp_apply(frozen, obs, obs_norm: bool, theta=None):
+  """The frozen LLP's env action on ``obs``, normalised with its own statistics when it was
+  trained with ``obs_norm``, and modulated by ``theta`` (None: the LLP as pretrained)."""
+  stats = frozen["obs_stats"] if obs_norm else None
+  return networks.actor_apply(frozen["actor"], normalize(stats, obs), theta)
+
+
 def make_hlp_policy(cfg, llp_cfg, obs_size: int) -> Policy:
   """The HLP over the frozen LLP in ``frozen = {'actor', 'obs_stats'}``."""
   targets = modulation_targets(cfg, llp_cfg, obs_size)
@@ -48,8 +55,7 @@ def make_hlp_policy(cfg, llp_cfg, obs_size: int) -> Policy:
 
   def apply(params, frozen, obs, obs_stats):
     theta = networks.hyper_apply(params, normalize(obs_stats, obs), targets)
-    llp_obs = normalize(frozen["obs_stats"] if llp_obs_norm else None, obs)
-    return networks.actor_apply(frozen["actor"], llp_obs, theta)
+    return llp_apply(frozen, obs, llp_obs_norm, theta)
 
   def init_obs_stats(frozen):
     return jax.tree.map(jnp.array, frozen["obs_stats"])
@@ -63,8 +69,7 @@ def make_policy(cfg, llp_cfg, obs_size: int, action_size: int, num_llps: int = 1
   (``hyperjax.hierarchy``)."""
   from hyperjax import hierarchy
   def llp_action(frozen, obs):   # what hlp and finetune start from: the actor_anchor's target
-    stats = frozen["obs_stats"] if llp_cfg.obs_norm else None
-    return networks.actor_apply(frozen["actor"], normalize(stats, obs))
+    return llp_apply(frozen, obs, llp_cfg.obs_norm)
 
   if cfg.method == "hlp" and cfg.levels > 2:
     return hierarchy.make_cascade_policy(cfg, llp_cfg, obs_size, cfg.levels)._replace(
