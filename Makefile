@@ -41,11 +41,12 @@ pretrain: $(DEPS)
 
 transfer: $(DEPS)
 	$(PY_RUN) -m hyperjax transfer --dir '$(DIR)' $(call opt,METHOD,--method) $(call opt,LLP,--llp) \
-	  $(call opt,MOD,--modulation) $(call opt,LEVELS,--levels) $(COMMON)
+	  $(call opt,MOD,--modulation) $(call opt,LEVELS,--levels) $(call opt,ANCHOR,--actor-anchor) \
+	  $(COMMON)
 
 transfer-all: $(DEPS)
 	$(PY_RUN) -m hyperjax transfer --dir all $(if $(METHOD),--method $(METHOD),--method all) \
-	  $(call opt,LLP,--llp) $(COMMON)
+	  $(call opt,LLP,--llp) $(call opt,ANCHOR,--actor-anchor) $(COMMON)
 
 sweep: $(DEPS)
 	$(PY_RUN) experiments/sweep.py $(call opt,PRESET,--preset) $(call opt,SEEDS,--seeds) \

@@ -67,6 +67,9 @@ def main(argv=None):
   try:
     grid = parse_grid(args.grid or DEFAULT_GRID)
     fixed = {k: v[0] for k, v in parse_grid(args.set).items()}
+    if "actor_anchor" in grid or "actor_anchor" in fixed:
+      raise ValueError("this sweeps pretraining, which has no LLP to anchor to: sweep "
+                       "actor_anchor with `hyperjax transfer --actor-anchor 0,0.4,1`")
     preset = args.preset or ("fast" if jax.default_backend() != "cpu" else "cpu")
     static_names = [n for n in grid if n not in TRACED_FIELDS]
     traced_names = [n for n in grid if n in TRACED_FIELDS]

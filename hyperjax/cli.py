@@ -81,6 +81,23 @@ def _parse_int_tuple(text: str):
     raise argparse.ArgumentTypeError(f"expected comma-separated integers, got {text!r}") from None
 
 
+def parse_anchor_weights(text: str) -> tuple:
+  """transfer's ``--actor-anchor``: one weight or a comma list of distinct ones, each >= 0."""
+  weights = []
+  for item in text.split(","):
+    try:
+      w = float(item)
+    except ValueError:
+      raise argparse.ArgumentTypeError(f"expected weights >= 0, comma-separated, got {text!r}") \
+          from None
+    if not (w >= 0 and math.isfinite(w)):
+      raise argparse.ArgumentTypeError(f"anchor weights must be finite and >= 0, got {item!r}")
+    if w in weights:
+      raise argparse.ArgumentTypeError(f"anchor weight {w:g} is listed twice in {text!r}")
+    weights.append(w)
+  return tuple(weights)
+
+
 def _parse_optional_str(text: str):
   return None if text.strip().lower() in ("none", "any", "source") else text
 
@@ -162,7 +179,13 @@ def build_parser() -> argparse.ArgumentParser:
   t.add_argument("--method", default="hlp", help=f"one of {', '.join(METHODS)}, a comma list, or all")
   t.add_argument("--llp", default=None, help="pretrain run directory (default: the newest under runs/)")
   _add_run_options(t, presets, seeds_help="seeds per direction (default: 1)")
-  _add_config_options(t, skip=("steps", "method", "direction"))
+  t.add_argument("--actor-anchor", type=parse_anchor_weights, default=None, dest="actor_anchors",
+                 metavar="W[,W...]",
+                 help="hlp and finetune: weight of TD3+BC's behaviour-cloning term toward the "
+                 "frozen LLP's action (-Q / mean|Q| + W * mean((a - a_LLP)^2)); 0: off, the "
+                 "paper's loss (default). A comma list trains every weight in the same program, "
+                 "each labelled METHOD-anchorW (0: METHOD)")
+  _add_config_options(t, skip=("steps", "method", "direction", "actor_anchor"))
 
   f = sub.add_parser("figures", help="Figure 2, Figure 3 and the results table from runs",
                      description="Figure 2 (pretraining), Figure 3 (transfer) and results table.")

@@ -99,6 +99,16 @@ def method_label(cfg) -> str:
   return "-".join(parts)
 
 
+def run_groups(cfg, anchors=None) -> list[tuple[str, float]]:
+  """(label, anchor weight) of each group of runs one method's program trains, in batch order:
+  one group per weight of transfer's ``--actor-anchor`` list for a trained method (labelled
+  ``METHOD-anchorW``, weight 0 plain ``METHOD``: the paper's loss), else one group."""
+  label = method_label(cfg)
+  if not anchors or cfg.method == "zeroshot":
+    return [(label, cfg.actor_anchor)]
+  return [(f"{label}-anchor{w:g}" if w > 0 else label, float(w)) for w in anchors]
+
+
 def _ckpt_every(args) -> int:
   every = getattr(args, "ckpt_every", None)
   every = 5 if every is None else every
@@ -168,6 +178,7 @@ def transfer(args) -> str:
   if resume:
     run_dir, meta = _resume_meta(resume, "transfer")
     dirs, methods, seeds, preset = meta["directions"], meta["methods"], meta["seeds"], meta["preset"]
+    anchors = meta.get("anchors")
     llp_dir = runio.find_llp(run_dir, meta["llp"])
     llp_cfg, frozen_all = checkpoint.load_llp(llp_dir)
     cfgs = {m: Config.from_dict(c) for m, c in meta["configs"].items()}
@@ -188,6 +199,9 @@ def transfer(args) -> str:
       raise UsageError(f"{', '.join(clash)} must match the LLP's ({llp_dir}); drop the option")
     base = dict(TRANSFER_OVERRIDES.get(preset, {}), **inherited)
     base.update(overrides)
+    anchors = getattr(args, "actor_anchors", None)
+    if anchors:   # the program has the anchor's loss if any weight is > 0; each run its weight
+      base["actor_anchor"] = max(anchors)
     if args.steps is not None:
       base["steps"] = args.steps
     cfgs = {m: make_config(preset, method=m, direction=dirs[0], **base) for m in methods}
@@ -205,13 +219,13 @@ def transfer(args) -> str:
     run_dir = runio.new_run_dir("transfer", args.out, args.force)
     runio.write_config(run_dir, "transfer", cfg0, preset=preset, seeds=seeds, directions=dirs,
                        methods=methods, llp=os.path.abspath(llp_dir),
-                       configs={m: c.to_dict() for m, c in cfgs.items()})
+                       configs={m: c.to_dict() for m, c in cfgs.items()},
+                       anchors=list(anchors) if anchors else None)
   batch = [(d, s) for d in dirs for s in seeds]
-  frozen = jax.tree.map(lambda x: x[np.array([llp_index(s, n_llp) for _, s in batch])],
-                        frozen_all)
   writer = runio.MetricsWriter(run_dir)
+  weights = f", actor anchor weights {', '.join(f'{w:g}' for w in anchors)}" if anchors else ""
   print(f"[transfer] run directory {run_dir}: LLP {llp_dir}, directions {', '.join(dirs)}, "
-        f"methods {', '.join(methods)}, {len(seeds)} seed(s) (preset {preset})")
+        f"methods {', '.join(methods)}, {len(seeds)} seed(s) (preset {preset}){weights}")
   done_path = os.path.join(run_dir, "methods_done.json")
   done = json.load(open(done_path)) if resume and os.path.isfile(done_path) else {}
   pending = [m for m in methods if m not in done]
@@ -221,18 +235,23 @@ def transfer(args) -> str:
     if checkpoint.latest_state(os.path.join(run_dir, "ckpt", pending[0])) is None:
       # killed before the method's first checkpoint: redo it
       writer.truncate(max(done.values(), default=len(",".join(runio.METRIC_COLUMNS)) + 1))
-  specs = {}
+  specs, groups = {}, {}
   for method in pending:
     cfg = cfgs[method]
     policy = make_policy(cfg, llp_cfg, env.observation_size, env.action_size, n_llp)
-    method_frozen = frozen
+    # One program per method: every (anchor weight, direction, seed), in that order; the weights
+    # share the seeds' keys and LLPs, so they differ only in the weight.
+    groups[method] = run_groups(cfg, anchors)
+    runs = [(label, w, d, s) for label, w in groups[method] for d, s in batch]
+    method_frozen = jax.tree.map(lambda x: x[np.array([llp_index(s, n_llp) for *_, s in runs])],
+                                 frozen_all)
     if method == "mixture":   # every LLP seed of the pretrain run, for every batch element
       method_frozen = {"llps": jax.tree.map(
-          lambda x: np.broadcast_to(x, (len(batch),) + x.shape), frozen_all)}
-    hps = stack_hparams([dataclasses.replace(cfg, direction=d).hparams() for d, _ in batch])
-    label = method_label(cfg)
-    labels = [dict(method=label, direction=d, seed=s) for d, s in batch]
-    specs[method] = (cfg, policy, _keys([s for _, s in batch]), hps, method_frozen, labels)
+          lambda x: np.broadcast_to(x, (len(runs),) + x.shape), frozen_all)}
+    hps = stack_hparams([dataclasses.replace(cfg, direction=d, actor_anchor=w).hparams()
+                         for _, w, d, _ in runs])
+    labels = [dict(method=label, direction=d, seed=s) for label, _, d, s in runs]
+    specs[method] = (cfg, policy, _keys([s for *_, s in runs]), hps, method_frozen, labels)
   try:
     # Every method's programs compile at once, before the first method runs, concurrently (see
     # runner.Compiler): several methods take about one method's compile time.
@@ -245,7 +264,6 @@ def transfer(args) -> str:
           f"{programs[pending[0]].compile_s:.1f}s (tracing included)")
     for method in pending:
       cfg, policy, keys, hps, method_frozen, labels = specs[method]
-      label = labels[0]["method"]
       if method == "zeroshot":
         _zeroshot(cfg, programs[method], labels, writer)
       else:
@@ -255,10 +273,12 @@ def transfer(args) -> str:
                               ckpt_dir=os.path.join(run_dir, "ckpt", method),
                               ckpt_every=ckpt_every, resume=bool(resume),
                               programs=programs.pop(method))
-        checkpoint.save_tree(os.path.join(run_dir, label), result.state.learner.policy)
         stats = result.state.learner.obs_stats
-        checkpoint.save_tree(os.path.join(run_dir, f"{label}-obs_stats"),
-                             {"mean": stats.mean, "var": stats.var, "count": stats.count})
+        stats = {"mean": stats.mean, "var": stats.var, "count": stats.count}
+        for g, (label, _) in enumerate(groups[method]):   # each label: its (direction, seed)s
+          part = lambda tree: jax.tree.map(lambda x: x[g * len(batch):(g + 1) * len(batch)], tree)
+          checkpoint.save_tree(os.path.join(run_dir, label), part(result.state.learner.policy))
+          checkpoint.save_tree(os.path.join(run_dir, f"{label}-obs_stats"), part(stats))
       done[method] = writer.size()
       with open(done_path + ".tmp", "w") as f:
         json.dump(done, f)

@@ -105,7 +105,9 @@ class Config:
   actor_anchor: float = _field(0.0, "transfer (hlp, finetune): weight of a behaviour-cloning "
                                "term that keeps the env action near the frozen LLP's own, as "
                                "in TD3+BC: the actor loss is -Q / mean|Q| + actor_anchor * "
-                               "mean((a - a_LLP)^2); 0: off (the paper's eq. 2 and 4)")
+                               "mean((a - a_LLP)^2); 0: off (the paper's eq. 2 and 4). A comma "
+                               "list (transfer's --actor-anchor 0,0.4,1) trains every weight in "
+                               "one program", True)
   actor_anchor_decay_steps: int = _field(0, "env steps after the warm-up over which actor_anchor "
                                          "falls linearly to 0, as in TD3-BC's online "
                                          "fine-tuning (Beeson & Montana, 2022); 0: constant")
@@ -169,6 +171,7 @@ class Config:
         target_noise=jnp.float32(self.target_noise),
         target_noise_clip=jnp.float32(self.target_noise_clip),
         reward_scale=jnp.float32(self.reward_scale),
+        actor_anchor=jnp.float32(self.actor_anchor),
         task=jnp.asarray(task_vector(self.direction)))
 
   def to_dict(self) -> dict:
@@ -285,6 +288,7 @@ class HParams:
   target_noise: Any
   target_noise_clip: Any
   reward_scale: Any
+  actor_anchor: Any   # the weight; whether the loss has the anchor's form is static (see ddpg)
   task: Any   # [w_speed, u_x, u_y], see hyperjax.envs.tasks
 
 

@@ -14,7 +14,10 @@ Equations (paper section 3.1; STYLE 9):
 - ``actor_anchor`` > 0 (transfer only, off by default): the actor loss of TD3+BC (Fujimoto &
   Gu, 2021) with the frozen LLP's action as the behaviour, ``-mean Q / sg(mean |Q|) +
   actor_anchor * mean((pi(s) - pi_LLP(s))^2)``; ``actor_anchor_decay_steps`` lowers the weight
-  linearly to 0 over that many env steps.
+  linearly to 0 over that many env steps. The config's weight > 0 builds this form into the
+  program; the weight itself is traced (``hp.actor_anchor``), so one program trains several
+  weights under vmap. A run whose weight is 0 in such a program gets eq. 2 / eq. 4's loss,
+  ``-mean Q`` (the scale is 1 there, the anchor's term 0).
 - targets: Polyak averaging, ``optax.incremental_update``.
 - ``critic_atoms`` > 0 (off by default): distributional critics (C51, as in FastTD3). Each
   critic predicts a categorical distribution over ``critic_atoms`` evenly spaced returns in
@@ -137,19 +140,20 @@ def make_losses(cfg, policy: Policy):
     raise ValueError("actor_anchor needs a policy that starts from a frozen LLP (transfer "
                      "with --method hlp or finetune)")
 
-  def actor_loss_fn(policy_params, learner: LearnerState, frozen, batch: Batch):
+  def actor_loss_fn(policy_params, learner: LearnerState, frozen, batch: Batch, hp):
     """Eq. 2 (LLP) / eq. 4 (HLP): minus the critics' mean value of the policy's env action.
     With ``actor_anchor`` (TD3+BC's form): that value over its mean magnitude (no gradient
-    through the scale), plus ``actor_anchor`` times the mean squared distance of the action
-    from the frozen LLP's."""
+    through the scale), plus the weight ``hp.actor_anchor`` times the mean squared distance of
+    the action from the frozen LLP's; at weight 0, the plain loss."""
     stats = stats_of(learner)
     action = policy.apply(policy_params, frozen, batch.obs, stats)
     q = q_values(learner.critic, normalize(stats, batch.obs), action)
     loss = -q.mean()
     if cfg.actor_anchor > 0:
-      scale = jax.lax.stop_gradient(jnp.maximum(jnp.abs(q).mean(), 1e-6))
+      weight = hp.actor_anchor
+      scale = jnp.where(weight > 0, jnp.maximum(jnp.abs(q).mean(), 1e-6), 1.0)
+      scale = jax.lax.stop_gradient(scale)
       llp_action = jax.lax.stop_gradient(policy.anchor(frozen, batch.obs))
-      weight = jnp.float32(cfg.actor_anchor)
       if cfg.anchor_decay_updates:   # linearly to 0 over the first anchor_decay_updates updates
         left = 1.0 - learner.updates.astype(jnp.float32) / cfg.anchor_decay_updates
         weight = weight * jnp.clip(left, 0.0, 1.0)
@@ -210,7 +214,7 @@ def make_update(cfg, policy: Policy):
     def actor_step(learner):
       with jax.named_scope("actor_grad"):
         (loss, _), grads = jax.value_and_grad(actor_loss_fn, has_aux=True)(
-            learner.policy, learner, frozen, batch)
+            learner.policy, learner, frozen, batch, hp)
       with jax.named_scope("actor_adam"):
         params, opt = _sgd_step(tx, learner.policy, learner.policy_opt, grads, hp.actor_lr, flat)
       with jax.named_scope("polyak"):

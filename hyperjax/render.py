@@ -178,7 +178,7 @@ def load_run_policy(run_dir: str, method: str | None = None, direction=None,
   for ``direction`` (default: the run's first), which must be one the run trained.
   """
   from hyperjax import checkpoint
-  from hyperjax.commands import build_env
+  from hyperjax.commands import build_env, run_groups
   from hyperjax.config import Config
   from hyperjax.ddpg import make_actor_policy
   from hyperjax.envs import direction_label
@@ -207,14 +207,25 @@ def load_run_policy(run_dir: str, method: str | None = None, direction=None,
     configs, llp_dir = dict(meta["configs"]), str(meta["llp"])
   except (KeyError, TypeError, ValueError) as e:
     raise ValueError(f"{run_dir}/config.json is not a transfer run's config ({e!r})") from None
-  method = methods[0] if method is None else method
-  if method not in methods:
-    raise ValueError(f"{run_dir} has no method {method!r}: it ran {', '.join(methods)}")
+  # What the run saved its params under: a method's label (hlp-film, hlp-anchor0.4, ...), one
+  # per anchor weight of a weight list. --method takes a label, or a method that has one.
+  groups = {m: run_groups(Config.from_dict(configs[m]), meta.get("anchors")) for m in methods}
+  owner = {name: (m, w) for m in methods for name, w in groups[m]}
+  method = groups[methods[0]][0][0] if method is None else method
+  if method not in owner and method in groups:
+    names = [name for name, _ in groups[method]]
+    if len(names) > 1:
+      raise ValueError(f"{run_dir} trained {method} at several anchor weights: pass --method "
+                       f"{' or '.join(names)}")
+    method = names[0]
+  if method not in owner:
+    raise ValueError(f"{run_dir} has no method {method!r}: it ran {', '.join(owner)}")
+  trained, weight = owner[method]
   label = dirs[0] if direction is None else direction_label(direction)
   if label not in dirs:
     raise ValueError(f"{run_dir} did not train direction {label}: it has {', '.join(dirs)}")
   i = _seed_index(seed_index, seeds)
-  cfg = Config.from_dict(configs[method])
+  cfg = dataclasses.replace(Config.from_dict(configs[trained]), actor_anchor=weight)
   llp_dir = runio.find_llp(run_dir, llp_dir)
   llp_cfg, frozen_all = checkpoint.load_llp(llp_dir)
   cfg = dataclasses.replace(cfg, direction=label)
@@ -224,7 +235,7 @@ def load_run_policy(run_dir: str, method: str | None = None, direction=None,
   policy = make_policy(cfg, llp_cfg, env.observation_size, env.action_size)
   batch_index = dirs.index(label) * len(seeds) + i   # commands.transfer's (direction, seed) order
   note = None
-  if method == "zeroshot":   # evaluated only: the LLP itself, nothing saved
+  if trained == "zeroshot":   # evaluated only: the LLP itself, nothing saved
     params, obs_stats = frozen["actor"], frozen["obs_stats"]
   else:
     params_dir = os.path.join(run_dir, method)

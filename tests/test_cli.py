@@ -289,6 +289,42 @@ def test_transfer_takes_the_newest_llp_and_writes_metrics_and_params(workspace, 
   assert not os.path.exists(transfer_run / "zeroshot")   # evaluated only, nothing trained
 
 
+def test_anchor_weights_train_in_one_program_and_weight_0_is_the_paper_method(
+    workspace, transfer_run, tmp_path):
+  """`--actor-anchor 0,1`: each method trains both weights in one program. Its weight-0 runs are
+  transfer_run's plain hlp and finetune (the same LLP, seed and direction), row for row, to float
+  rounding (a program of twice the batch reduces in another order, and RL grows that); the
+  weight-1 runs are labelled apart and differ; params are saved per label, as render reads
+  them."""
+  from hyperjax import render
+  out = tmp_path / "anchors"
+  proc = run_cli(["transfer", "--dir", "-x", "--method", "hlp,finetune", "--preset", "smoke",
+                  "--llp", workspace / "runs" / "p", "--actor-anchor", "0,1", "--out", out],
+                 cwd=tmp_path)
+  assert_ok(proc)
+  assert "actor anchor weights 0, 1" in proc.stdout
+  assert "[hlp] 2 run(s) in one program" in proc.stdout
+  meta = json.loads((out / "config.json").read_text())
+  assert meta["anchors"] == [0.0, 1.0] and meta["configs"]["hlp"]["actor_anchor"] == 1.0
+  key = lambda r: (r["method"], r["direction"], r["seed"], r["env_steps"])
+  plain = {key(r): r for r in read_rows(transfer_run)[1] if r["method"] != "zeroshot"}
+  rows = {key(r): r for r in read_rows(out)[1]}
+  assert {k[0] for k in rows} == {"hlp", "hlp-anchor1", "finetune", "finetune-anchor1"}
+  columns = ("eval_return", "eval_length", "critic_loss", "actor_loss", "q", "train_reward")
+  values = lambda r: [float(r[c]) if r[c] else np.nan for c in columns]   # "": not measured yet
+  for k, r in plain.items():
+    assert values(rows[k]) == pytest.approx(values(r), rel=1e-2, nan_ok=True), k
+  for method in ("hlp", "finetune"):
+    anchored = [rows[(f"{method}-anchor1",) + k[1:]]["actor_loss"] for k in plain if k[0] == method]
+    assert anchored != [plain[k]["actor_loss"] for k in plain if k[0] == method]
+    for label in (method, f"{method}-anchor1"):
+      params = checkpoint.load_tree(str(out / label))
+      assert all(x.shape[0] == 1 for x in jax.tree.leaves(params)), label
+      spec = render.load_run_policy(str(out), method=label)
+      assert spec.method == label and spec.cfg.actor_anchor == (1.0 if "anchor" in label else 0.0)
+      jax.tree.map(np.testing.assert_array_equal, spec.params, jax.tree.map(lambda x: x[0], params))
+
+
 def test_figures_writes_pngs_and_results_table(workspace, transfer_run):
   proc = run_cli(["figures"], cwd=workspace)
   assert_ok(proc)
@@ -300,12 +336,13 @@ def test_figures_writes_pngs_and_results_table(workspace, transfer_run):
   assert "hlp" in text and "-x" in text
 
 
-@pytest.mark.parametrize("target", ["pretrain", "transfer"])
+@pytest.mark.parametrize("target", ["pretrain", "transfer", "transfer-all"])
 def test_make_variables_become_cli_options(target):
   """The Make variables of README's list reach the command line (a dry run: nothing runs)."""
   proc = subprocess.run(["make", "-n", target, "DIR=-x", "PRESET=fast", "SEEDS=3", "STEPS=99",
                          "TIME_LIMIT=120", "TARGET=6000", "CKPT_EVERY=0", "DETERMINISTIC=1",
-                         "QUIET=1", "PY_RUN=python3"], cwd=REPO, capture_output=True, text=True,
+                         "QUIET=1", "ANCHOR=0,0.4", "PY_RUN=python3"], cwd=REPO,
+                        capture_output=True, text=True,
                         timeout=60)
   assert proc.returncode == 0, proc.stderr
   words = proc.stdout.split()
@@ -314,6 +351,7 @@ def test_make_variables_become_cli_options(target):
           ("--target-return", "6000"), ("--ckpt-every", "0")} <= pairs
   assert "--deterministic" in words and "--quiet" in words
   assert (("--dir", "'-x'") in pairs) == (target == "transfer")
+  assert (("--actor-anchor", "0,0.4") in pairs) == target.startswith("transfer")
 
 
 def test_make_pretrain_on_ant(tmp_path):
@@ -408,6 +446,12 @@ def _bad_cases():
       ("pretrain-actor-anchor", ["pretrain", *POINT, "--actor-anchor", "2.5"]),
       ("transfer-anchor-mixture", ["transfer", "--dir", "+x", "--preset", "smoke", *llp,
                                    "--method", "mixture", "--actor-anchor", "1"]),
+      ("transfer-anchor-not-a-number", ["transfer", "--dir", "+x", "--preset", "smoke", *llp,
+                                       "--actor-anchor", "0.4,x"]),
+      ("transfer-anchor-twice", ["transfer", "--dir", "+x", "--preset", "smoke", *llp,
+                                 "--actor-anchor", "1,0.4,1"]),
+      ("transfer-anchor-negative", ["transfer", "--dir", "+x", "--preset", "smoke", *llp,
+                                    "--actor-anchor", "0,-1"]),
       ("transfer-critic-warmup-too-long", ["transfer", "--dir", "+x", "--preset", "smoke", *llp,
                                            "--critic-warmup-steps", "1000000"]),
   ]
@@ -438,6 +482,9 @@ EXPECTED_IN_MESSAGE = {
     "pretrain-actor-anchor": "pretraining has no LLP",
     "transfer-anchor-mixture": "hlp and finetune, not mixture",
     "transfer-critic-warmup-too-long": "leaves the actor no step to learn in",
+    "transfer-anchor-not-a-number": "expected weights >= 0, comma-separated, got '0.4,x'",
+    "transfer-anchor-twice": "anchor weight 1 is listed twice in '1,0.4,1'",
+    "transfer-anchor-negative": "anchor weights must be finite and >= 0, got '-1'",
 }
 
 
@@ -558,7 +605,7 @@ ALWAYS_INVALID = [
     ("--actor-hidden", "()"), ("--critic-hidden", "0,64"), ("--modulate-layers", "7"),
     ("--seeds", "0"), ("--num-envs", "many"), ("--obs-norm", "maybe"), ("--no-such-flag", "1"),
     ("--expl-noise", "-1"), ("--reward-scale", "nan"), ("--max-grad-norm", "-1"),
-    ("--warmup-actions", "random"), ("--critic-warmup-steps", "-1"),
+    ("--warmup-actions", "random"), ("--critic-warmup-steps", "-1"), ("--actor-anchor", "-1"),
 ]
 JUNK = ["", " ", "abc", "1e400", "-inf", "1,2", "()", "none", "true", "off", "x", "+x", "-x", "+z",
         "ü", "--", "1_000", "0x10", "64x64"]

@@ -38,7 +38,7 @@ def test_unknown_preset_and_option_are_one_line_errors():
 def test_traced_fields_are_the_hparams_vmap_sweeps():
   assert set(TRACED_FIELDS) == {"actor_lr", "critic_lr", "gamma", "tau", "expl_noise",
                                 "expl_noise_min", "target_noise", "target_noise_clip",
-                                "reward_scale"}
+                                "reward_scale", "actor_anchor"}
   hp = make_config("smoke", gamma=0.95).hparams()
   assert float(hp.gamma) == pytest.approx(0.95)
   assert float(hp.expl_noise_min) == pytest.approx(float(hp.expl_noise))   # negative: same

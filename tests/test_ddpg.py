@@ -71,7 +71,7 @@ def test_reward_scale_multiplies_reward_only():
 def test_actor_loss_is_minus_mean_q():
   cfg, policy, learner, hp = _setup()
   _, actor_loss = make_losses(cfg, policy)
-  loss, _ = actor_loss(learner.policy, learner, {}, _batch(0.9))
+  loss, _ = actor_loss(learner.policy, learner, {}, _batch(0.9), hp)
   # pi(s) = 0.5: Q1 = 2 * 1.5 + 0.5 = 3.5, Q2 = 1.5.
   np.testing.assert_allclose(loss, -(3.5 + 1.5) / 2, rtol=1e-6)
 
@@ -82,12 +82,27 @@ def test_anchored_actor_loss_and_gradient_match_hand_computation():
   cfg, policy, learner, hp = _setup(actor_anchor=2.0)
   anchored = policy._replace(anchor=lambda frozen, obs: jnp.full(obs.shape[:-1] + (1,), -0.1))
   _, actor_loss = make_losses(cfg, anchored)
-  loss, _ = actor_loss(learner.policy, learner, {}, _batch(0.9))
+  loss, _ = actor_loss(learner.policy, learner, {}, _batch(0.9), hp)
   np.testing.assert_allclose(loss, -1.0 + 0.72, rtol=1e-6)
   # d loss / d a = -(2 + 1) / 2 / 2.5 + 2 * 2 * 0.6 = 1.8 (no gradient through the 1 / mean |Q|
   # scale: with it the Q term's would cancel), and d a / d b_out = 1 - tanh(b)^2 = 0.75.
-  grads = jax.grad(lambda p: actor_loss(p, learner, {}, _batch(0.9))[0])(learner.policy)
-  np.testing.assert_allclose(grads["out"]["bias"], [1.8 * 0.75], rtol=1e-5)
+  grad = lambda p, h: jax.grad(lambda p: actor_loss(p, learner, {}, _batch(0.9), h)[0])(p)
+  np.testing.assert_allclose(grad(learner.policy, hp)["out"]["bias"], [1.8 * 0.75], rtol=1e-5)
+  # The weight is traced: one program, vmapped over weights 0, 0.5 and 2. At 0 the loss and its
+  # gradient are the plain -mean Q's (-2.5; d/da = -(2 + 1) / 2 = -1.5), not -Q / mean |Q|'s.
+  weights = jnp.array([0.0, 0.5, 2.0])
+  hps = jax.tree.map(lambda x: jnp.broadcast_to(x, (3,) + x.shape), hp).replace(
+      actor_anchor=weights)
+  losses = jax.jit(jax.vmap(lambda h: actor_loss(learner.policy, learner, {}, _batch(0.9),
+                                                 h)[0]))(hps)
+  np.testing.assert_allclose(losses, [-2.5, -1.0 + 0.18, -1.0 + 0.72], rtol=1e-6)
+  grads = jax.jit(jax.vmap(lambda h: grad(learner.policy, h)["out"]["bias"]))(hps)
+  np.testing.assert_allclose(grads[:, 0], [-1.5 * 0.75, (-0.6 + 0.6) * 0.75, 1.8 * 0.75],
+                             rtol=1e-5, atol=1e-7)
+  plain_cfg, plain_policy, _, plain_hp = _setup()
+  plain = make_losses(plain_cfg, plain_policy)[1](learner.policy, learner, {}, _batch(0.9),
+                                                   plain_hp)[0]
+  assert losses[0] == plain
   # actor_anchor_decay_steps=3,200 of 32 envs x 2 updates per step: the weight 2 falls to 0
   # over 200 updates, so 1 at update 100 and 0 from update 200 on.
   cfg = make_config("smoke", env="point", obs_norm=False, layer_norm=False, actor_hidden=(1,),
@@ -97,8 +112,8 @@ def test_anchored_actor_loss_and_gradient_match_hand_computation():
   _, decaying = make_losses(cfg, anchored)
   for updates, weight in ((0, 2.0), (100, 1.0), (200, 0.0), (900, 0.0)):
     at = learner.replace(updates=jnp.int32(updates))
-    np.testing.assert_allclose(decaying(at.policy, at, {}, _batch(0.9))[0], -1.0 + weight * 0.36,
-                               rtol=1e-6, atol=1e-7)
+    np.testing.assert_allclose(decaying(at.policy, at, {}, _batch(0.9), cfg.hparams())[0],
+                               -1.0 + weight * 0.36, rtol=1e-6, atol=1e-7)
   with pytest.raises(ValueError, match=r"^actor_anchor needs a policy that starts from a frozen "
                                        r"LLP \(transfer with --method hlp or finetune\)$"):
     make_losses(cfg, policy)
@@ -190,5 +205,5 @@ def test_distributional_terminal_target_is_the_reward():
 def test_distributional_actor_loss_is_minus_mean_expected_q():
   cfg, policy, learner, hp = _dist_setup(HIGH, LOW)
   _, actor_loss = make_losses(cfg, policy)
-  loss, _ = actor_loss(learner.policy, learner, {}, _batch(0.9))
+  loss, _ = actor_loss(learner.policy, learner, {}, _batch(0.9), hp)
   np.testing.assert_allclose(loss, -(0.3 - 0.25) / 2, rtol=1e-5)

@@ -9,7 +9,8 @@ from hyperjax.config import Config
 
 
 @pytest.mark.parametrize("command, skip", [("pretrain", {"steps", "method"}),
-                                           ("transfer", {"steps", "method", "direction"})])
+                                           ("transfer", {"steps", "method", "direction",
+                                                         "actor_anchor"})])
 def test_every_config_field_is_in_help(command, skip, capsys):
   with pytest.raises(SystemExit) as e:
     cli.main([command, "--help"])
@@ -24,6 +25,8 @@ def test_every_config_field_is_in_help(command, skip, capsys):
   for option in ("--preset", "--seeds", "--steps", "--out", "--resume", "--ckpt-every"):
     assert option in text
   assert "(default: 1024)" in text   # num_envs' default is shown
+  if command == "transfer":   # its own option: a list of weights, trained in one program
+    assert "--actor-anchor W[,W...]" in text and "labelled METHOD-anchorW" in text
 
 
 def test_importing_the_envs_prints_nothing():

@@ -150,7 +150,8 @@ def _actor_grads(cfg, policy, params, frozen):
                          jnp.zeros((), jnp.int32))
   obs = jax.random.normal(jax.random.PRNGKey(4), (64, OBS))
   batch = Batch(obs, jnp.zeros((64, ACT)), jnp.zeros(64), obs, jnp.ones(64))
-  return jax.jit(jax.grad(lambda p: actor_loss(p, learner, frozen, batch)[0]))(params)
+  hp = cfg.hparams()
+  return jax.jit(jax.grad(lambda p: actor_loss(p, learner, frozen, batch, hp)[0]))(params)
 
 
 def _head_kernel_norms(level_grads):

@@ -13,6 +13,7 @@ import pytest
 
 from hyperjax import checkpoint, render, runio
 from hyperjax.cli import main
+from hyperjax.commands import run_groups
 from hyperjax.config import make_config
 from hyperjax.ddpg import Policy, make_actor_policy
 from hyperjax.envs import make_env
@@ -34,19 +35,27 @@ def pretrain_run(tmp_path_factory):
   return run
 
 
-def _fake_transfer_run(path, llp_run, method, dirs, seeds):
+def _fake_transfer_run(path, llp_run, method, dirs, seeds, anchors=None, **overrides):
   """A transfer run directory as ``commands.transfer`` writes it, with untrained params: element
-  b of the (direction, seed) batch is initialised from PRNGKey(b), so each is told apart."""
+  b of the (anchor weight, direction, seed) batch is initialised from PRNGKey(b), so each is
+  told apart, and saved under its label (``anchors``: a weight list, one label per weight)."""
   llp_cfg, frozen_all = checkpoint.load_llp(str(llp_run))
-  cfg = make_config("smoke", env="point", method=method, direction=dirs[0])
+  if anchors:
+    overrides["actor_anchor"] = max(anchors)
+  cfg = make_config("smoke", env="point", method=method, direction=dirs[0], **overrides)
   policy = make_policy(cfg, llp_cfg, 4, 2)
   frozen = jax.tree.map(lambda x: x[0], frozen_all)
-  params = [policy.init(jax.random.PRNGKey(b), frozen) for b in range(len(dirs) * len(seeds))]
+  groups = run_groups(cfg, anchors)
+  params = [policy.init(jax.random.PRNGKey(b), frozen)
+            for b in range(len(groups) * len(dirs) * len(seeds))]
   os.makedirs(path)
   runio.write_config(str(path), "transfer", cfg, preset="smoke", seeds=seeds, directions=dirs,
                      methods=[method], llp=os.path.abspath(llp_run),
-                     configs={method: cfg.to_dict()})
-  checkpoint.save_tree(str(path / method), jax.tree.map(lambda *xs: jnp.stack(xs), *params))
+                     configs={method: cfg.to_dict()}, anchors=anchors)
+  n = len(dirs) * len(seeds)
+  for g, (label, _) in enumerate(groups):
+    checkpoint.save_tree(str(path / label),
+                         jax.tree.map(lambda *xs: jnp.stack(xs), *params[g * n:(g + 1) * n]))
   return params
 
 
@@ -148,6 +157,29 @@ def test_hlp_at_its_identity_start_replays_its_llp(pretrain_run, tmp_path, capsy
   hlp, llp = episodes
   np.testing.assert_array_equal(hlp.qpos, llp.qpos)
   assert hlp.ret == llp.ret and np.ptp(llp.xy, axis=0).max() > 0
+
+
+def test_method_takes_a_label_or_a_method_with_one(pretrain_run, tmp_path, capsys):
+  """Params lie under the method's label: a variant's (hlp-film) is found by its method's name;
+  of a weight list's runs (hlp-anchor0.5, hlp-anchor2), each by its label, the method's name
+  alone being ambiguous."""
+  film = tmp_path / "film"
+  params = _fake_transfer_run(film, pretrain_run, "hlp", ["-y"], [0], modulation="film")
+  for method in (None, "hlp", "hlp-film"):
+    spec = render.load_run_policy(str(film), method=method)
+    assert spec.method == "hlp-film"
+    jax.tree.map(np.testing.assert_array_equal, spec.params, params[0])
+  run = tmp_path / "anchors"
+  params = _fake_transfer_run(run, pretrain_run, "hlp", ["+x", "-y"], [0], anchors=[0.5, 2.0])
+  spec = render.load_run_policy(str(run), method="hlp-anchor2", direction="-y")
+  assert (spec.method, spec.cfg.actor_anchor) == ("hlp-anchor2", 2.0)
+  jax.tree.map(np.testing.assert_array_equal, spec.params, params[1 * 2 + 1])
+  assert render.load_run_policy(str(run)).method == "hlp-anchor0.5"   # the first label
+  assert main(["render", "--run", str(run), "--method", "hlp"]) == 2
+  assert capsys.readouterr().err == (f"hyperjax: error: {run} trained hlp at several anchor "
+                                     f"weights: pass --method hlp-anchor0.5 or hlp-anchor2\n")
+  assert main(["render", "--run", str(run), "--method", "hlp-anchor1"]) == 2
+  assert "it ran hlp-anchor0.5, hlp-anchor2" in capsys.readouterr().err
 
 
 def test_runs_moved_together_still_find_their_llp(pretrain_run, tmp_path, capsys):

@@ -457,6 +457,7 @@ def test_sweep_script_ranks_grid_points(tmp_path):
   finals = [float(line.split("|")[4].split("±")[0]) for line in table[2:]]
   assert finals == sorted(finals, reverse=True)
   assert sweep.main(["--grid", "nope=1"]) == 2
+  assert sweep.main(["--grid", "actor_anchor=0,1"]) == 2   # transfer's: pretraining has no LLP
 
 
 def _first_iteration_reference(cfg, env, policy, state, hp):

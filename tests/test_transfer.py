@@ -69,7 +69,7 @@ def test_hlp_gradient_flows_through_frozen_llp():
                          jnp.zeros((), jnp.int32))
   obs = jax.random.normal(jax.random.PRNGKey(4), (64, 4))
   batch = Batch(obs, jnp.zeros((64, 2)), jnp.zeros(64), obs, jnp.ones(64))
-  grads = jax.grad(lambda p: actor_loss(p, learner, frozen, batch)[0])(params)
+  grads = jax.grad(lambda p: actor_loss(p, learner, frozen, batch, cfg.hparams())[0])(params)
   # The heads start at zero, so a non-zero head gradient can only come through the LLP.
   for head in grads["heads"].values():
     assert float(jnp.abs(head["kernel"]).sum()) > 0
