@@ -10,7 +10,9 @@
 #   2: the transfer goal run: 4 directions x {hlp, finetune} x 5 seeds x 1.04M env steps (the
 #      preset's 1,024,000 rounded up to whole chunks), one command; both methods' programs
 #      compile together before the first runs. Its command wall-clock is the goal's number.
-#      TR_ARGS="--actor-lr 3e-6 ...": more transfer options (also for stage 1's zero-shot run).
+#      TR_ARGS="--actor-lr 3e-6 ...": more transfer options (also for stage 1's zero-shot run);
+#      METHODS=hlp: other methods than hlp,finetune (one per call when a weight list of
+#      TR_ARGS="--actor-anchor 0.1,0.2" makes each method's program too long for both in one).
 #   3: the zero-shot evaluation again (ZEROSHOT=0 skips it); Brax's own PPO and SAC
 #      time-to-threshold on the same env and card, next to our pretrain run (PPO_CAP, SAC_CAP s;
 #      BRAX=ppo or BRAX=sac runs one of them; OURS_RUN=runs/tune-A-base takes ours from another
@@ -65,7 +67,7 @@ case "$STAGE" in
     [ "${SCALING:-1}" = 1 ] && timeout "${SEEDS_TIMEOUT:-330}" python experiments/bench.py $BENCH \
       --parts seeds --seed-counts "$COUNTS" --out "$OUT/seeds" 2>&1 | tee "$OUT/seeds.log" ;;
   2)   # no compile cache: the goal counts compilation
-    transfer hlp,finetune runs/tr-goal "${GOAL_TIMEOUT:-575}" ;;
+    transfer "${METHODS:-hlp,finetune}" runs/tr-goal "${GOAL_TIMEOUT:-575}" ;;
   3)
     [ "${ZEROSHOT:-1}" = 1 ] && transfer zeroshot runs/tr-zeroshot 120
     # The caps (and the time limit) of the trainers that run only: BRAX=ppo needs no SAC_CAP.
