@@ -1,6 +1,8 @@
 """The thirty-eighth session's CPU transfer runs (BENCHMARKS.md, "On the CPU: the collapse, and
 what holds it"): each run's eval returns in order, then its final task velocity, speed and
-episode length. `python docs/cpu-2026-12-21-s38/table.py` prints them all."""
+episode length. `python docs/cpu-2026-12-21-s38/table.py` prints them all; a path to another
+metrics.csv prints that one's (the thirty-ninth session's weight list:
+`python docs/cpu-2026-12-21-s38/table.py docs/cpu-2026-12-21-s39/sweep-metrics.csv`)."""
 import collections
 import csv
 import os
@@ -10,7 +12,9 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 NAMES = ["base", "fix", "lr3e5-base", "lr3e5-fix", "cw96k-lr3e5", "lr3e6-fix", "anchor04",
          "anchor1", "anchor4", "anchor4-mx-py", "anchor1-mx", "decay"]
 for name in sys.argv[1:] or NAMES:
-  rows = list(csv.DictReader(open(os.path.join(HERE, f"{name}-metrics.csv"))))
+  path = name if name.endswith(".csv") else os.path.join(HERE, f"{name}-metrics.csv")
+  rows = list(csv.DictReader(open(path)))
+  name = os.path.basename(os.path.dirname(path)) if name.endswith(".csv") else name
   runs = collections.defaultdict(list)
   for r in rows:
     runs[(r["method"], r["direction"])].append(r)
