@@ -92,7 +92,7 @@ def parse_anchor_weights(text: str) -> tuple:
           from None
     if not (w >= 0 and math.isfinite(w)):
       raise argparse.ArgumentTypeError(f"anchor weights must be finite and >= 0, got {item!r}")
-    if w in weights:
+    if f"{w:g}" in [f"{x:g}" for x in weights]:   # the runs' labels, METHOD-anchorW, must differ
       raise argparse.ArgumentTypeError(f"anchor weight {w:g} is listed twice in {text!r}")
     weights.append(w)
   return tuple(weights)

@@ -450,6 +450,8 @@ def _bad_cases():
                                        "--actor-anchor", "0.4,x"]),
       ("transfer-anchor-twice", ["transfer", "--dir", "+x", "--preset", "smoke", *llp,
                                  "--actor-anchor", "1,0.4,1"]),
+      ("transfer-anchor-same-label", ["transfer", "--dir", "+x", "--preset", "smoke", *llp,
+                                      "--actor-anchor", "0.1,0.1000001"]),
       ("transfer-anchor-negative", ["transfer", "--dir", "+x", "--preset", "smoke", *llp,
                                     "--actor-anchor", "0,-1"]),
       ("transfer-critic-warmup-too-long", ["transfer", "--dir", "+x", "--preset", "smoke", *llp,
@@ -484,6 +486,7 @@ EXPECTED_IN_MESSAGE = {
     "transfer-critic-warmup-too-long": "leaves the actor no step to learn in",
     "transfer-anchor-not-a-number": "expected weights >= 0, comma-separated, got '0.4,x'",
     "transfer-anchor-twice": "anchor weight 1 is listed twice in '1,0.4,1'",
+    "transfer-anchor-same-label": "anchor weight 0.1 is listed twice in '0.1,0.1000001'",
     "transfer-anchor-negative": "anchor weights must be finite and >= 0, got '-1'",
 }
 
