@@ -86,7 +86,7 @@ def parse_anchor_weights(text: str) -> tuple:
   weights = []
   for item in text.split(","):
     try:
-      w = float(item)
+      w = float(item) + 0.0   # -0 is 0: one label (METHOD) for both
     except ValueError:
       raise argparse.ArgumentTypeError(f"expected weights >= 0, comma-separated, got {text!r}") \
           from None

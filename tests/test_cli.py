@@ -452,6 +452,8 @@ def _bad_cases():
                                  "--actor-anchor", "1,0.4,1"]),
       ("transfer-anchor-same-label", ["transfer", "--dir", "+x", "--preset", "smoke", *llp,
                                       "--actor-anchor", "0.1,0.1000001"]),
+      ("transfer-anchor-zero-twice", ["transfer", "--dir", "+x", "--preset", "smoke", *llp,
+                                      "--actor-anchor", "0,-0"]),
       ("transfer-anchor-negative", ["transfer", "--dir", "+x", "--preset", "smoke", *llp,
                                     "--actor-anchor", "0,-1"]),
       ("transfer-critic-warmup-too-long", ["transfer", "--dir", "+x", "--preset", "smoke", *llp,
@@ -487,6 +489,7 @@ EXPECTED_IN_MESSAGE = {
     "transfer-anchor-not-a-number": "expected weights >= 0, comma-separated, got '0.4,x'",
     "transfer-anchor-twice": "anchor weight 1 is listed twice in '1,0.4,1'",
     "transfer-anchor-same-label": "anchor weight 0.1 is listed twice in '0.1,0.1000001'",
+    "transfer-anchor-zero-twice": "anchor weight 0 is listed twice in '0,-0'",
     "transfer-anchor-negative": "anchor weights must be finite and >= 0, got '-1'",
 }
 
