@@ -13,6 +13,9 @@
 #      TR_ARGS="--actor-lr 3e-6 ...": more transfer options (also for stage 1's zero-shot run);
 #      METHODS=hlp: other methods than hlp,finetune (one per call when a weight list of
 #      TR_ARGS="--actor-anchor 0.1,0.2" makes each method's program too long for both in one).
+#      TCAP=290: each method's training time limit in s (stage 1's zero-shot run too), and
+#      GOAL_TIMEOUT=575 stage 2's command's; raise both for more runs or steps (40 HLP runs:
+#      346 s on an H200).
 #   3: the zero-shot evaluation again (ZEROSHOT=0 skips it); Brax's own PPO and SAC
 #      time-to-threshold on the same env and card, next to our pretrain run (PPO_CAP, SAC_CAP s;
 #      BRAX=ppo or BRAX=sac runs one of them; OURS_RUN=runs/tune-A-base takes ours from another
