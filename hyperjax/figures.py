@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import math
 import os
 import sys
@@ -53,6 +54,7 @@ STYLE = {
 SHADE_ALPHA = 0.2
 STEPS_LABEL = "environment steps"
 CI_LEVEL = 0.95
+RUN_SEP = ": "                # 'RUN: method', a method's curves of a run kept apart from another's
 BOOTSTRAP_RESAMPLES = 9999
 
 
@@ -235,13 +237,22 @@ def _direction_key(direction: str):
     return (2, 0.0, direction)
 
 
+def _split_label(method: str) -> tuple[str, str]:
+  """``'RUN: hlp-anchor0.4'`` (a curve of a run kept apart, see ``_transfer_curves``) ->
+  ``('RUN', 'hlp-anchor0.4')``; a plain method -> ``('', method)``."""
+  run, sep, name = method.rpartition(RUN_SEP)
+  return (run, name) if sep else ("", method)
+
+
 def _method_key(method: str):
+  run, method = _split_label(method)
   base = method.split("-")[0]
   rank = METHOD_ORDER.index(base) if base in METHOD_ORDER else len(METHOD_ORDER)
-  return (rank, method != base, method)
+  return (rank, method != base, method, run)   # one method's runs side by side
 
 
 def _is_zeroshot(method: str) -> bool:
+  method = _split_label(method)[1]
   return method == "zeroshot" or method.startswith("zeroshot-")
 
 
@@ -274,14 +285,34 @@ def _return_label(runs: list[Run]) -> str:
   return f"evaluation return ({length}-step episode)"
 
 
-def _check_duplicates(curves: list[Curve]) -> None:
-  seen: dict[tuple, str] = {}
-  for c in curves:
-    key = (c.method, c.direction, c.seed)
-    if key in seen and seen[key] != c.run:
-      print(f"figures: note: {c.method} {c.direction} seed {c.seed} appears in both {seen[key]} "
-            f"and {c.run}; both are counted as seeds")
-    seen.setdefault(key, c.run)
+def _short_names(paths: list[str]) -> list[str]:
+  """The fewest trailing path parts that tell ``paths`` apart: ``a/runs/tr``, ``b/runs/tr`` ->
+  ``a/runs/tr``, ``b/runs/tr``; ``runs/tr-1``, ``runs/tr-2`` -> ``tr-1``, ``tr-2``."""
+  parts = [os.path.normpath(os.path.abspath(p)).split(os.sep) for p in paths]
+  for k in range(1, max((len(q) for q in parts), default=0) + 1):
+    names = ["/".join(q[-k:]) for q in parts]
+    if len(set(names)) == len(names):
+      return names
+  return [os.path.normpath(p) for p in paths]   # the same directory twice: _expand dedupes
+
+
+def _transfer_curves(loaded: list[Run]) -> list[Curve]:
+  """The transfer runs' curves, seeds pooled over runs: seeds 0-4 in one run and 5-9 in another
+  make one line of 10 seeds. A method whose (direction, seed) two runs both hold, though, was run
+  twice as two experiments (e.g. with and without an option): its curves are kept apart by run,
+  each labelled ``'RUN: method'`` with RUN the shortest path suffix that tells the runs apart.
+  Other methods (a zero-shot run that only one of them holds) keep their names."""
+  runs = [r for r in loaded if r.kind != "pretrain"]
+  owner: dict[tuple, int] = {}
+  apart: set[str] = set()
+  for i, run in enumerate(runs):
+    for c in run.curves:
+      if owner.setdefault((c.method, c.direction, c.seed), i) != i:
+        apart.add(c.method)
+  holders = sorted({i for i, run in enumerate(runs) for c in run.curves if c.method in apart})
+  names = dict(zip(holders, _short_names([runs[i].path for i in holders])))
+  return [dataclasses.replace(c, method=f"{names[i]}{RUN_SEP}{c.method}")
+          if c.method in apart else c for i, run in enumerate(runs) for c in run.curves]
 
 
 def _pyplot():
@@ -346,10 +377,9 @@ def figure_transfer(runs: list[str], out_png: str) -> str:
   """Figure 3: one panel per direction (+x, -x, +y, -y, then any others), one line per method
   (mean +- s.e. over seeds; zeroshot as a dashed horizontal line). Returns ``out_png``."""
   loaded = _load(_expand(runs))
-  curves = [c for r in loaded for c in r.curves]
+  curves = _transfer_curves(loaded)
   if not curves:
     raise ValueError("figure_transfer: none of the given runs has eval rows")
-  _check_duplicates(curves)
   directions = sorted({c.direction for c in curves}, key=_direction_key)
   methods = sorted({c.method for c in curves}, key=_method_key)
   colors = _colors(methods)
@@ -468,7 +498,8 @@ def results_table(runs: list[str], out_md: str, out_csv: str,
                   threshold: float = THRESHOLD) -> tuple[str, str]:
   """Writes the results table (Markdown and CSV) of transfer and pretrain runs.
 
-  Transfer rows are per method x direction, pooling seeds over all given runs; pretrain rows are
+  Transfer rows are per method x direction, pooling seeds over all given runs (two runs that hold
+  the same seed of a method are kept apart: see ``_transfer_curves``); pretrain rows are
   per run directory. Per seed: final return = return at the last eval point; AUC = trapezoid area
   under return vs env steps / step span (the mean return over training); jumpstart = return at the
   first eval point; steps to threshold = env steps of the first eval point with return >=
@@ -481,7 +512,7 @@ def results_table(runs: list[str], out_md: str, out_csv: str,
   loaded = _load(_expand(runs))
   if not loaded:
     raise ValueError("results_table: none of the given runs has eval rows")
-  transfer = [c for r in loaded if r.kind != "pretrain" for c in r.curves]
+  transfer = _transfer_curves(loaded)
   rows = []
   directions = sorted({c.direction for c in transfer}, key=_direction_key)
   methods = sorted({c.method for c in transfer}, key=_method_key)
@@ -564,6 +595,10 @@ def make_figures(runs: list[str] | None = None, out_dir: str = os.path.join("run
     raise ValueError(f"no runs found under {where.rstrip('/')}/: run `make pretrain` first")
   pretrain = [r.path for r in loaded if r.kind == "pretrain"]
   transfer = [r.path for r in loaded if r.kind != "pretrain"]
+  apart = sorted({_split_label(c.method)[0] for c in _transfer_curves(loaded)} - {""})
+  if apart:
+    print(f"figures: note: {', '.join(apart)} hold the same seeds of a method: its curves are "
+          f"kept apart by run, labelled 'RUN{RUN_SEP}METHOD'")
   written = []
   if pretrain:
     written.append(figure_pretrain(pretrain, os.path.join(out_dir, "figure2_pretrain.png"),

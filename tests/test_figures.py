@@ -160,6 +160,54 @@ def test_single_seed_table_prints_na(tmp_path):
   assert "2000.0 [n/a]" in (tmp_path / "out" / "results.md").read_text()
 
 
+def transfer_run(path, method, seeds, final, zeroshot=False):
+  """A transfer run whose seed s of ``method`` ends at ``final + s`` on +x (from 0 at step 0)."""
+  rows = [row(method, "+x", s, t, r) for s in seeds for t, r in ((0, 0.0), (STEPS[-1], final + s))]
+  if zeroshot:
+    rows += [row("zeroshot", "+x", s, t, 300.0) for s in seeds for t in (0, STEPS[-1])]
+  write_run(str(path), "transfer", rows)
+  return str(path)
+
+
+def test_runs_holding_the_same_seeds_are_kept_apart(tmp_path, capsys):
+  # Two experiments in directories of one name (a/tr, b/tr), each with seeds 0-2 of hlp: pooled,
+  # they would make one line of "6 seeds" with a mean neither has.
+  a = transfer_run(tmp_path / "a" / "tr", "hlp", range(3), 1000.0, zeroshot=True)
+  b = transfer_run(tmp_path / "b" / "tr", "hlp", range(3), 5000.0)
+  out = tmp_path / "out"
+  figures.make_figures([a, b], str(out))
+  assert capsys.readouterr().out.count("a/tr, b/tr hold the same seeds of a method") == 1
+  results = read_results(out / "results.csv")
+  assert set(results) == {("transfer", m, "+x") for m in ("a/tr: hlp", "b/tr: hlp", "zeroshot")}
+  for name, final in (("a/tr: hlp", 1001.0), ("b/tr: hlp", 5001.0)):   # mean of final + 0, 1, 2
+    cell = results[("transfer", name, "+x")]
+    assert cell["seeds"] == "3" and float(cell["final_return_mean"]) == pytest.approx(final)
+  # The zeroshot rows are a's only: they clash with no other run's, so they keep their name.
+  assert results[("transfer", "zeroshot", "+x")]["runs"] == "tr"
+  assert figures._is_zeroshot("a/tr: zeroshot") and not figures._is_zeroshot("a/tr: hlp")
+  md = (out / "results.md").read_text()
+  assert md.index("| a/tr: hlp |") < md.index("| b/tr: hlp |") < md.index("| zeroshot |")
+  check_png(out / "figure3_transfer.png")
+
+
+def test_runs_of_other_seeds_pool(tmp_path, capsys):
+  # Seeds 0-2 in one run and 3-4 in another are one experiment run twice: one line of 5 seeds.
+  a = transfer_run(tmp_path / "tr-1", "hlp", range(3), 1000.0)
+  b = transfer_run(tmp_path / "tr-2", "hlp", range(3, 5), 1000.0)
+  figures.make_figures([a, b], str(tmp_path / "out"))
+  assert "hold the same seeds" not in capsys.readouterr().out
+  cell = read_results(tmp_path / "out" / "results.csv")[("transfer", "hlp", "+x")]
+  assert cell["seeds"] == "5" and float(cell["final_return_mean"]) == pytest.approx(1002.0)
+  assert cell["runs"] == "tr-1;tr-2"
+
+
+def test_short_names_tell_runs_apart():
+  assert figures._short_names(["runs/tr-1", "runs/tr-2"]) == ["tr-1", "tr-2"]
+  assert figures._short_names(["x/a/runs/tr", "y/a/runs/tr"]) == ["x/a/runs/tr", "y/a/runs/tr"]
+  assert figures._split_label("x/tr: hlp-anchor0.4") == ("x/tr", "hlp-anchor0.4")
+  assert figures._split_label("hlp") == ("", "hlp")
+
+
 def test_no_runs_raises(tmp_path, capsys):
   empty = tmp_path / "runs"
   empty.mkdir()
