@@ -225,10 +225,10 @@ def load_run_policy(run_dir: str, method: str | None = None, direction=None,
   if label not in dirs:
     raise ValueError(f"{run_dir} did not train direction {label}: it has {', '.join(dirs)}")
   i = _seed_index(seed_index, seeds)
-  cfg = dataclasses.replace(Config.from_dict(configs[trained]), actor_anchor=weight)
+  cfg = dataclasses.replace(Config.from_dict(configs[trained]), actor_anchor=weight,
+                            direction=label)
   llp_dir = runio.find_llp(run_dir, llp_dir)
   llp_cfg, frozen_all = checkpoint.load_llp(llp_dir)
-  cfg = dataclasses.replace(cfg, direction=label)
   env = build_env(cfg)
   check_llp_fits(llp_cfg, frozen_all, env.observation_size, env.action_size)
   frozen = _pick(frozen_all, llp_index(seeds[i], len(jax.tree.leaves(frozen_all)[0])))

@@ -378,6 +378,7 @@ def test_make_pretrain_on_ant(tmp_path):
 def _bad_cases():
   """(id, argv) where {llp}, {notrun}, {corrupt}, {antcfg}, {existing} are prepared folders."""
   llp = ("--llp", "{llp}")
+  transfer_x = ("transfer", "--dir", "+x", "--preset", "smoke", *llp)   # then the bad option
   cases = [
       ("steps-0", ["pretrain", *POINT, "--steps", "0"]),
       ("steps-neg", ["pretrain", *POINT, "--steps", "-5"]),
@@ -422,8 +423,7 @@ def _bad_cases():
       ("transfer-llp-corrupt", ["transfer", "--dir", "+x", "--preset", "smoke", "--llp",
                                 "{corrupt}"]),
       ("transfer-no-runs", ["transfer", "--dir", "+x", "--preset", "smoke"]),
-      ("transfer-out-exists", ["transfer", "--dir", "+x", "--preset", "smoke", *llp, "--out",
-                               "{existing}"]),
+      ("transfer-out-exists", [*transfer_x, "--out", "{existing}"]),
       ("transfer-env-clash", ["transfer", "--dir", "+x", "--preset", "smoke", "--env", "ant",
                               *llp]),
       ("transfer-obs-size", ["transfer", "--dir", "+x", "--preset", "smoke", "--llp",
@@ -436,28 +436,20 @@ def _bad_cases():
                                       "{existing}/keep.txt/cache"]),
       # An output path through a file: refused before anything runs, with the path named.
       ("pretrain-out-under-a-file", ["pretrain", *POINT, "--out", "{existing}/keep.txt/run"]),
-      ("transfer-out-under-a-file", ["transfer", "--dir", "+x", "--preset", "smoke", *llp,
-                                     "--out", "{existing}/keep.txt/run"]),
+      ("transfer-out-under-a-file", [*transfer_x, "--out", "{existing}/keep.txt/run"]),
       ("figures-out-under-a-file", ["figures", "--runs", "{llp}", "--out",
                                     "{existing}/keep.txt/figs"]),
       ("render-out-under-a-file", ["render", "--run", "{llp}", "--out",
                                    "{existing}/keep.txt/video"]),
       ("cpu-preset", ["pretrain", "--steps", "1"]),   # no --preset: the CPU preset, then invalid
       ("pretrain-actor-anchor", ["pretrain", *POINT, "--actor-anchor", "2.5"]),
-      ("transfer-anchor-mixture", ["transfer", "--dir", "+x", "--preset", "smoke", *llp,
-                                   "--method", "mixture", "--actor-anchor", "1"]),
-      ("transfer-anchor-not-a-number", ["transfer", "--dir", "+x", "--preset", "smoke", *llp,
-                                       "--actor-anchor", "0.4,x"]),
-      ("transfer-anchor-twice", ["transfer", "--dir", "+x", "--preset", "smoke", *llp,
-                                 "--actor-anchor", "1,0.4,1"]),
-      ("transfer-anchor-same-label", ["transfer", "--dir", "+x", "--preset", "smoke", *llp,
-                                      "--actor-anchor", "0.1,0.1000001"]),
-      ("transfer-anchor-zero-twice", ["transfer", "--dir", "+x", "--preset", "smoke", *llp,
-                                      "--actor-anchor", "0,-0"]),
-      ("transfer-anchor-negative", ["transfer", "--dir", "+x", "--preset", "smoke", *llp,
-                                    "--actor-anchor", "0,-1"]),
-      ("transfer-critic-warmup-too-long", ["transfer", "--dir", "+x", "--preset", "smoke", *llp,
-                                           "--critic-warmup-steps", "1000000"]),
+      ("transfer-anchor-mixture", [*transfer_x, "--method", "mixture", "--actor-anchor", "1"]),
+      ("transfer-anchor-not-a-number", [*transfer_x, "--actor-anchor", "0.4,x"]),
+      ("transfer-anchor-twice", [*transfer_x, "--actor-anchor", "1,0.4,1"]),
+      ("transfer-anchor-same-label", [*transfer_x, "--actor-anchor", "0.1,0.1000001"]),
+      ("transfer-anchor-zero-twice", [*transfer_x, "--actor-anchor", "0,-0"]),
+      ("transfer-anchor-negative", [*transfer_x, "--actor-anchor", "0,-1"]),
+      ("transfer-critic-warmup-too-long", [*transfer_x, "--critic-warmup-steps", "1000000"]),
   ]
   return cases
 
