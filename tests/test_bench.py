@@ -9,6 +9,7 @@ import subprocess
 import sys
 
 import jax
+import numpy as np
 import pytest
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -670,3 +671,58 @@ def test_compile_probe_trace_sums_scopes_and_its_compile_cache_serves_the_next(t
   missing = _run("trace_summary.py", str(tmp_path / "nothing"), timeout=60)
   assert missing.returncode != 0
   assert missing.stderr.strip().splitlines()[-1].startswith("trace_summary.py: no perfetto_trace")
+
+
+def test_perturb_llp_moves_by_the_given_sizes_with_or_without_the_signs():
+  pl = _experiment_module("perturb_llp")
+  x = [np.array([1.0, -2.0, 3.0], np.float32), np.array([[0.5], [0.0]], np.float32)]
+  m = [np.array([0.1, -0.2, 0.0], np.float32), np.array([[-1.0], [2.0]], np.float32)]
+  keys = jax.random.split(jax.random.PRNGKey(0), 2)
+  out = pl.moved_params(x, m, [0.0, 0.5, 2.0], [True, True, False], keys)
+  for leaf, xi, mi in zip(out, x, m):
+    assert leaf.shape == (3,) + xi.shape
+    np.testing.assert_array_equal(leaf[0], xi)                      # size 0: the LLP itself
+    np.testing.assert_allclose(np.abs(leaf[1] - xi), 0.5 * np.abs(mi), rtol=1e-6, atol=1e-7)
+    np.testing.assert_allclose(leaf[2], xi + 2.0 * mi, rtol=1e-6)   # the move's own signs
+  signs = np.sign(np.asarray(out[1][1] - x[1]))
+  assert set(signs.ravel()) == {-1.0, 1.0}                          # both signs were drawn
+  rows = pl.summarise(np.ones((2, 5)), np.array([[0, 0, 1, 0, 0], [0, 0, 0, 0, 0]]), ["a"], 2, 5)
+  assert rows == [dict(move="a", returns=[3.0, 5.0], lengths=[3, 5])]
+
+
+def test_perturb_llp_on_a_point_run_and_its_errors(tmp_path, capsys):
+  from hyperjax.cli import main
+  run, fine = str(tmp_path / "pre"), str(tmp_path / "fine")
+  assert main(["pretrain", "--preset", "smoke", "--env", "point", "--steps", "6400", "--out",
+               run, "--quiet"]) == 0
+  assert main(["transfer", "--preset", "smoke", "--llp", run, "--dir", "+x", "--method",
+               "finetune", "--steps", "6400", "--out", fine, "--quiet"]) == 0
+  pl = _experiment_module("perturb_llp")
+  capsys.readouterr()
+  assert pl.main(["--run", run, "--against", fine, "--scales", "0,1", "--draws", "2",
+                  "--steps", "30"]) == 0
+  lines = capsys.readouterr().out.splitlines()
+  table = {ln.split(" | ")[0][2:]: ln.split(" | ")[1] for ln in lines if ln.startswith("| 0")
+           or ln.startswith("| 1")}
+  # no move gives the LLP's returns whatever the signs; the whole move, the trained actor's
+  assert table["0 D"] == table["0 abs(D) random sign"]
+  assert table["1 D"] != table["0 D"]
+  from hyperjax.render import load_run_policy, rollout
+  ft = load_run_policy(fine, method="finetune", direction="+x")
+  pre = load_run_policy(run, direction="+x")
+  n_keys = len(jax.tree.leaves(pre.params)) + 1   # the script's: one per leaf, then the states
+  keys = jax.random.split(jax.random.split(jax.random.PRNGKey(0), n_keys)[-1], 2)
+  rets = [rollout(pre.cfg, pre.env, ft.policy, ft.params, pre.frozen, pre.obs_stats, 30, "+x",
+                  k).ret for k in keys]
+  assert table["1 D"].startswith(f"{np.mean(rets):,.0f} [{min(rets):,.0f}, {max(rets):,.0f}]")
+  for argv, message in [
+      (["--run", run, "--deltas", "1,x"],
+       "--deltas and --scales must be comma lists of numbers, got '1,x'"),
+      (["--run", run, "--deltas", "-1"],
+       "--draws must be positive and every delta (or scale) finite and >= 0"),
+      (["--run", fine], f"{fine} is not a pretrain run"),
+      (["--run", run, "--against", run],
+       f"{run} is a pretrain run: --method applies to transfer runs only")]:
+    with pytest.raises(SystemExit):
+      pl.main(argv)
+    assert capsys.readouterr().err.strip().splitlines()[-1] == f"perturb_llp.py: error: {message}"
