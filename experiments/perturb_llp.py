@@ -10,8 +10,11 @@ no direction does::
 
   python experiments/perturb_llp.py --run runs/pre --dir +x --deltas 0,1e-4,1e-3,3e-3,1e-2,3e-2
 
-Prints one row per delta: the mean, min and max return and episode length over the draws. The
-observation statistics stay the LLP's. One program: all draws of all deltas under one vmap.
+Prints one row per delta: the mean, min and max return and episode length over the draws, and
+the action gap: the RMS over action dims of the moved actor's action minus the LLP's at the same
+observation, averaged over an episode's steps (set it against the exploration noise's std, which
+the critics' buffer spans around the LLP's actions). The observation statistics stay the LLP's.
+One program: all draws of all deltas under one vmap.
 
 ``--against RUN`` (a transfer run that fine-tuned this LLP: ``--method finetune`` of the same
 seed) takes its trained actor's move ``D = params_ft - params_llp`` instead: rows for ``s * D``
@@ -45,17 +48,41 @@ def moved_params(leaves, moves, factor, random, keys) -> list:
   return out
 
 
-def summarise(rewards, done, labels, draws: int, steps: int) -> list[dict]:
-  """One dict per label: the returns and lengths of its ``draws`` consecutive episodes."""
+def make_rollout(env, policy, llp_params, steps: int):
+  """``rollout_fn(params, frozen, obs_stats, task, key) -> (rewards, done, gap)``: ``steps``
+  deterministic steps of the moved policy (``render.make_rollout``'s episode), and at each the RMS
+  over action dims of its action minus the unmoved LLP's action at the same observation."""
+  from hyperjax.envs import episode_env
+  base = episode_env(env)
+
+  def rollout_fn(params, frozen, obs_stats, task, key):
+    def body(state, _):
+      action = policy.apply(params, frozen, state.obs, obs_stats)
+      llp_action = policy.apply(llp_params, frozen, state.obs, obs_stats)
+      gap = jnp.sqrt(jnp.mean(jnp.square(action - llp_action)))
+      state = base.step(state, action)
+      return state, (state.reward, state.done, gap)
+
+    _, out = jax.lax.scan(body, base.reset(key, task), None, length=steps)
+    return out
+
+  return rollout_fn
+
+
+def summarise(rewards, done, labels, draws: int, steps: int, gaps=None) -> list[dict]:
+  """One dict per label: the returns and lengths of its ``draws`` consecutive episodes, and with
+  ``gaps`` each episode's mean action gap over its steps."""
   from hyperjax.render import episode_length
   rows = []
   for j, label in enumerate(labels):
-    rets, lens = [], []
+    rets, lens, gap = [], [], []
     for i in range(j * draws, (j + 1) * draws):
       length, _ = episode_length(done[i], steps)
       rets.append(float(np.sum(np.asarray(rewards[i])[:length])))
       lens.append(length)
-    rows.append(dict(move=label, returns=rets, lengths=lens))
+      if gaps is not None:
+        gap.append(float(np.mean(np.asarray(gaps[i])[:length])))
+    rows.append(dict(move=label, returns=rets, lengths=lens, **({"gaps": gap} if gap else {})))
   return rows
 
 
@@ -82,7 +109,7 @@ def main(argv=None) -> int:
     p.error("--draws must be positive and every delta (or scale) finite and >= 0")
 
   from hyperjax.envs import task_vector
-  from hyperjax.render import load_run_policy, make_rollout
+  from hyperjax.render import load_run_policy
   try:
     rp = load_run_policy(args.run, direction=args.dir, seed_index=args.seed_index)
     if rp.method != "pretrain":
@@ -91,7 +118,7 @@ def main(argv=None) -> int:
                                           seed_index=args.seed_index)
   except ValueError as e:
     p.error(str(e))
-  rollout_fn = make_rollout(rp.env, rp.policy, args.steps)
+  rollout_fn = make_rollout(rp.env, rp.policy, rp.params, args.steps)
   stats = rp.obs_stats if rp.cfg.obs_norm else None
   task = jnp.asarray(task_vector(args.dir))
 
@@ -114,16 +141,16 @@ def main(argv=None) -> int:
   batch = jax.tree.unflatten(treedef, moved_params(leaves, moves, factor, random, keys[:-1]))
   init_keys = jnp.tile(jax.random.split(keys[-1], args.draws), (len(labels), 1))  # paired
   run = jax.jit(jax.vmap(rollout_fn, in_axes=(0, None, None, None, 0)))
-  _, rewards, done = jax.device_get(run(batch, rp.frozen, stats, task, init_keys))
+  rewards, done, gaps = jax.device_get(run(batch, rp.frozen, stats, task, init_keys))
 
   print(f"LLP {args.run} seed index {args.seed_index}, direction {args.dir}, "
         f"{args.draws} draws per delta, episodes of at most {args.steps} steps")
-  print("| move | return mean [min, max] | length mean [min, max] |")
-  print("|---|---|---|")
-  for row in summarise(rewards, done, labels, args.draws, args.steps):
-    rets, lens = row["returns"], row["lengths"]
+  print("| move | return mean [min, max] | length mean [min, max] | action gap mean [max] |")
+  print("|---|---|---|---|")
+  for row in summarise(rewards, done, labels, args.draws, args.steps, gaps):
+    rets, lens, gap = row["returns"], row["lengths"], row["gaps"]
     print(f"| {row['move']} | {np.mean(rets):,.0f} [{min(rets):,.0f}, {max(rets):,.0f}] | "
-          f"{np.mean(lens):.0f} [{min(lens)}, {max(lens)}] |")
+          f"{np.mean(lens):.0f} [{min(lens)}, {max(lens)}] | {np.mean(gap):.3f} [{max(gap):.3f}] |")
   return 0
 
 

@@ -686,8 +686,12 @@ def test_perturb_llp_moves_by_the_given_sizes_with_or_without_the_signs():
     np.testing.assert_allclose(leaf[2], xi + 2.0 * mi, rtol=1e-6)   # the move's own signs
   signs = np.sign(np.asarray(out[1][1] - x[1]))
   assert set(signs.ravel()) == {-1.0, 1.0}                          # both signs were drawn
-  rows = pl.summarise(np.ones((2, 5)), np.array([[0, 0, 1, 0, 0], [0, 0, 0, 0, 0]]), ["a"], 2, 5)
+  done = np.array([[0, 0, 1, 0, 0], [0, 0, 0, 0, 0]])
+  rows = pl.summarise(np.ones((2, 5)), done, ["a"], 2, 5)
   assert rows == [dict(move="a", returns=[3.0, 5.0], lengths=[3, 5])]
+  gaps = np.array([[1.0, 2.0, 3.0, 100.0, 100.0], [1.0, 1.0, 1.0, 1.0, 6.0]])
+  rows = pl.summarise(np.ones((2, 5)), done, ["a"], 2, 5, gaps)   # the steps up to the end only
+  assert rows == [dict(move="a", returns=[3.0, 5.0], lengths=[3, 5], gaps=[2.0, 2.0])]
 
 
 def test_perturb_llp_on_a_point_run_and_its_errors(tmp_path, capsys):
@@ -702,8 +706,12 @@ def test_perturb_llp_on_a_point_run_and_its_errors(tmp_path, capsys):
   assert pl.main(["--run", run, "--against", fine, "--scales", "0,1", "--draws", "2",
                   "--steps", "30"]) == 0
   lines = capsys.readouterr().out.splitlines()
-  table = {ln.split(" | ")[0][2:]: ln.split(" | ")[1] for ln in lines if ln.startswith("| 0")
+  cells = {ln.split(" | ")[0][2:]: ln.split(" | ")[1:] for ln in lines if ln.startswith("| 0")
            or ln.startswith("| 1")}
+  table = {move: row[0] for move, row in cells.items()}
+  # the action gap: none for no move, some for the trained actor's whole move
+  assert cells["0 D"][2] == cells["0 abs(D) random sign"][2] == "0.000 [0.000] |"
+  assert float(cells["1 D"][2].split()[0]) > 0
   # no move gives the LLP's returns whatever the signs; the whole move, the trained actor's
   assert table["0 D"] == table["0 abs(D) random sign"]
   assert table["1 D"] != table["0 D"]
