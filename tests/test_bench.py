@@ -734,3 +734,58 @@ def test_perturb_llp_on_a_point_run_and_its_errors(tmp_path, capsys):
     with pytest.raises(SystemExit):
       pl.main(argv)
     assert capsys.readouterr().err.strip().splitlines()[-1] == f"perturb_llp.py: error: {message}"
+
+
+def test_critic_gradients_cosine_and_action_gradients_against_finite_differences():
+  from hyperjax import networks
+  cg = _experiment_module("critic_gradients")
+  a = np.array([[1.0, 0.0], [1.0, 1.0], [0.0, 0.0]], np.float32)
+  b = np.array([[2.0, 0.0], [-1.0, 1.0], [1.0, 0.0]], np.float32)
+  np.testing.assert_allclose(cg.cosine(a, b), [1.0, 0.0, 0.0], atol=1e-7)   # a zero row: 0
+  critic = networks.critic_init(jax.random.PRNGKey(1), 3, 2, (8,), False)
+  obs = jax.random.normal(jax.random.PRNGKey(2), (4, 3))
+  act = jax.random.uniform(jax.random.PRNGKey(3), (4, 2), minval=-1, maxval=1)
+  grads = np.asarray(cg.action_gradients(critic, obs, act))
+  assert grads.shape == (2, 4, 2)
+  eps = 1e-3
+  for j in range(2):
+    for d in range(2):
+      step = np.zeros(2, np.float32)
+      step[d] = eps
+      up = networks.critic_apply(critic, obs, act + step)[j]
+      down = networks.critic_apply(critic, obs, act - step)[j]
+      np.testing.assert_allclose(grads[j, :, d], (up - down) / (2 * eps), rtol=2e-2, atol=1e-3)
+  assert not np.allclose(grads[0], grads[1])   # each critic its own gradient
+
+
+def test_critic_gradients_on_a_point_run_and_its_errors(tmp_path, capsys):
+  from hyperjax.cli import main
+  run, fine = str(tmp_path / "pre"), str(tmp_path / "fine")
+  assert main(["pretrain", "--preset", "smoke", "--env", "point", "--steps", "6400", "--out",
+               run, "--quiet"]) == 0
+  assert main(["transfer", "--preset", "smoke", "--llp", run, "--dir", "+x", "--method",
+               "finetune", "--steps", "9600", "--critic-warmup-steps", "3200", "--out", fine,
+               "--quiet"]) == 0
+  cg = _experiment_module("critic_gradients")
+  capsys.readouterr()
+  assert cg.main(["--llp", run, "--moved", fine, "--states", "64", "--", "--preset", "smoke",
+                  "--steps", "9600", "--critic-warmup-steps", "3200",
+                  "--out", str(tmp_path / "cg")]) == 0
+  out = capsys.readouterr().out
+  rows = dict(ln.split(" | ")[:2] for ln in out.splitlines() if ln.startswith("| ")
+              and not ln.startswith("| run"))
+  rows = {k[2:]: v.rstrip(" |") for k, v in rows.items()}
+  assert rows["states (from the buffer's rows)"] == "64"
+  cos = [float(x) for x in rows["cos(dQ1/da, dQ2/da): mean, median, 10th pct"].split(", ")]
+  assert all(-1.0 <= c <= 1.0 for c in cos) and cos[2] <= cos[1]
+  # the same program as `fine` up to its end: the moved actor is this run's own, so its change
+  # from the LLP and what these critics make of it are this run's first actor updates
+  assert float(rows["action change of --moved: RMS per dim"]) > 0
+  for argv, message in [
+      (["--llp", run, "--states", "0"], "--states must be positive, got 0"),
+      (["--llp", run, "--", "--method", "hlp"],
+       "--method, --dir and --seeds are this script's (finetune, --dir, one seed)")]:
+    with pytest.raises(SystemExit):
+      cg.main(argv)
+    assert capsys.readouterr().err.strip().splitlines()[-1] == (
+        f"critic_gradients.py: error: {message}")
