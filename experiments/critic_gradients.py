@@ -18,13 +18,14 @@ from its replay buffer measures, at the LLP's own action (the actor's start):
       --eval-every 4000 --actor-lr 3e-6
 
 Everything after ``--`` goes to ``hyperjax transfer`` (its ``--out`` defaults to a temporary
-directory). Prints one table.
+directory, removed afterwards). Prints one table.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import shutil
 import sys
 import tempfile
 
@@ -40,10 +41,10 @@ def cosine(a, b):
   return jnp.where(den > 0, num / jnp.where(den > 0, den, 1.0), 0.0)
 
 
-def action_gradients(critic, obs, action):
-  """``dQ_j/da`` of every critic j at ``(obs, action)``: shape ``(num_critics, n, action)``."""
-  from hyperjax import networks
-  grad = jax.vmap(jax.grad(lambda a, o, j: networks.critic_apply(critic, o, a)[j]),
+def action_gradients(q_values, critic, obs, action):
+  """``dQ_j/da`` of every critic j at ``(obs, action)``: shape ``(num_critics, n, action)``;
+  ``q_values`` is ``ddpg.make_q_values(cfg)`` (a distributional critic's mean included)."""
+  grad = jax.vmap(jax.grad(lambda a, o, j: q_values(critic, o[None], a[None])[j, 0]),
                   in_axes=(0, 0, None))
   num = jax.tree.leaves(critic)[0].shape[0]
   return jnp.stack([grad(action, obs, j) for j in range(num)])
@@ -64,8 +65,15 @@ def main(argv=None) -> int:
   if "--method" in extra or "--dir" in extra or "--seeds" in extra:
     p.error("--method, --dir and --seeds are this script's (finetune, --dir, one seed)")
 
-  from hyperjax import cli, runner
+  from hyperjax import cli, ddpg, runner
   from hyperjax.normalize import normalize
+  from hyperjax.render import load_run_policy
+  ft = None
+  if args.moved:   # before the run, so a bad path costs nothing
+    try:
+      ft = load_run_policy(args.moved, method="finetune", direction=args.dir)
+    except ValueError as e:
+      p.error(str(e))
   captured = {}
   run_training = runner.run_training
 
@@ -75,14 +83,17 @@ def main(argv=None) -> int:
     return result
 
   runner.run_training = keep
-  out = os.path.join(tempfile.mkdtemp(prefix="critic-gradients-"), "run")
-  if "--out" not in extra:
-    extra += ["--out", out]
+  scratch = None
+  if "--out" not in extra:   # the run directory is not kept unless asked for
+    scratch = tempfile.mkdtemp(prefix="critic-gradients-")
+    extra += ["--out", os.path.join(scratch, "run")]
   try:
     code = cli.main(["transfer", "--method", "finetune", "--llp", args.llp, "--dir", args.dir,
                      "--seeds", "1", "--quiet", "--ckpt-every", "0", *extra])
   finally:
     runner.run_training = run_training
+    if scratch:
+      shutil.rmtree(scratch, ignore_errors=True)
   if code != 0 or "result" not in captured:
     return code or 1
   state = captured["result"].state
@@ -97,9 +108,9 @@ def main(argv=None) -> int:
   llp_params = policy.init(jax.random.PRNGKey(0), frozen)   # finetune: the LLP's own params
   held = policy.apply(llp_params, frozen, obs, stats)
   norm_obs = normalize(stats, obs)
-  grads = action_gradients(learner.critic, norm_obs, held)          # (2, n, a)
-  from hyperjax import networks
-  q_held = networks.critic_apply(learner.critic, norm_obs, held)    # (2, n)
+  q_values = ddpg.make_q_values(captured["cfg"])
+  grads = action_gradients(q_values, learner.critic, norm_obs, held)   # (2, n, a)
+  q_held = q_values(learner.critic, norm_obs, held)                     # (2, n)
   g_mean = grads.mean(axis=0)
   size = jnp.linalg.norm(g_mean, axis=-1)
   noise = float(captured["cfg"].expl_noise)
@@ -116,16 +127,11 @@ def main(argv=None) -> int:
            ("TD error per critic, RMS (the last chunk's critic loss / 2, square-rooted)",
             f"{np.sqrt(loss / 2):.2f}"),
            ("Q at the LLP's action: mean", f"{float(q_held.mean()):.1f}")]
-  if args.moved:
-    from hyperjax.render import load_run_policy
-    try:
-      ft = load_run_policy(args.moved, method="finetune", direction=args.dir)
-    except ValueError as e:
-      p.error(str(e))
+  if ft is not None:
     moved = policy.apply(ft.params, frozen, obs, stats)
     change = moved - held
     along = cosine(g_mean, change)
-    q_moved = networks.critic_apply(learner.critic, norm_obs, moved)
+    q_moved = q_values(learner.critic, norm_obs, moved)
     gain = (q_moved - q_held).mean(axis=0)
     table += [("action change of --moved: RMS per dim",
                f"{float(jnp.sqrt(jnp.mean(jnp.square(change)))):.3f}"),

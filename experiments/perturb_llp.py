@@ -107,6 +107,8 @@ def main(argv=None) -> int:
     p.error(f"--deltas and --scales must be comma lists of numbers, got {text!r}")
   if args.draws < 1 or any(not np.isfinite(d) or d < 0 for d in deltas):
     p.error("--draws must be positive and every delta (or scale) finite and >= 0")
+  if args.steps < 1:
+    p.error(f"--steps must be positive, got {args.steps}")
 
   from hyperjax.envs import task_vector
   from hyperjax.render import load_run_policy
@@ -125,8 +127,11 @@ def main(argv=None) -> int:
   leaves, treedef = jax.tree.flatten(rp.params)
   keys = jax.random.split(jax.random.PRNGKey(args.key), len(leaves) + 1)
   if ft:   # rows: s * D (one episode per draw), then s * |D| * random sign
-    if jax.tree.structure(ft.params) != treedef:
-      p.error(f"{args.against}'s finetune actor is not shaped like {args.run}'s LLP")
+    start = jax.tree.leaves(ft.frozen["actor"])   # the LLP that run fine-tuned
+    if jax.tree.structure(ft.params) != treedef or not all(
+        np.array_equal(a, b) for a, b in zip(start, leaves)):
+      p.error(f"{args.against}'s finetune actor did not start from {args.run}'s LLP (seed index "
+              f"{args.seed_index})")
     moves = [jnp.asarray(a) - jnp.asarray(b) for a, b in zip(jax.tree.leaves(ft.params), leaves)]
     sizes = np.concatenate([np.abs(np.asarray(m)).ravel() for m in moves])
     print(f"{args.against}'s finetune actor moved its {sizes.size:,} parameters by |D| mean "

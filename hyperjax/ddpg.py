@@ -90,11 +90,32 @@ def make_optimizer(max_grad_norm: float) -> optax.GradientTransformation:
   return optax.scale_by_adam()
 
 
+def critic_support(cfg) -> jax.Array | None:
+  """The atoms of a distributional critic's return distribution, or None (a scalar critic)."""
+  return (jnp.linspace(cfg.critic_v_min, cfg.critic_v_max, cfg.critic_atoms, dtype=jnp.float32)
+          if cfg.critic_atoms else None)
+
+
+def make_q_values(cfg) -> Callable:
+  """``q_values(critic_params, obs, action)``: Q_j(s, a) of every critic j, shape
+  ``(num_critics, batch)``, a distributional critic's mean; ``obs`` already normalised."""
+  dtype = jnp.dtype(cfg.critic_dtype)
+  support = critic_support(cfg)
+
+  def q_values(critic_params, obs, action):
+    if support is None:
+      return networks.critic_apply(critic_params, obs, action, dtype)
+    logits = networks.critic_outputs(critic_params, obs, action, dtype)
+    return jnp.sum(jax.nn.softmax(logits, axis=-1) * support, axis=-1)
+
+  return q_values
+
+
 def make_losses(cfg, policy: Policy):
   """Returns ``(critic_loss_fn, actor_loss_fn)`` for this config and policy."""
   dtype = jnp.dtype(cfg.critic_dtype)
-  support = (jnp.linspace(cfg.critic_v_min, cfg.critic_v_max, cfg.critic_atoms, dtype=jnp.float32)
-             if cfg.critic_atoms else None)
+  support = critic_support(cfg)
+  q_values = make_q_values(cfg)
 
   def stats_of(learner):
     return learner.obs_stats if cfg.obs_norm else None
@@ -102,13 +123,6 @@ def make_losses(cfg, policy: Policy):
   def mean_of(probs):
     """The mean return of categorical distributions over the support (last axis)."""
     return jnp.sum(probs * support, axis=-1)
-
-  def q_values(critic_params, obs, action):
-    """Q_j(s, a) of every critic j, shape (num_critics, batch): a distributional critic's mean."""
-    if support is None:
-      return networks.critic_apply(critic_params, obs, action, dtype)
-    logits = networks.critic_outputs(critic_params, obs, action, dtype)
-    return mean_of(jax.nn.softmax(logits, axis=-1))
 
   def critic_loss_fn(critic_params, learner: LearnerState, frozen, batch: Batch, hp, key):
     """Eq. 1 summed over the twin critics; returns (loss, metrics)."""

@@ -701,6 +701,9 @@ def test_perturb_llp_on_a_point_run_and_its_errors(tmp_path, capsys):
                run, "--quiet"]) == 0
   assert main(["transfer", "--preset", "smoke", "--llp", run, "--dir", "+x", "--method",
                "finetune", "--steps", "6400", "--out", fine, "--quiet"]) == 0
+  other = str(tmp_path / "other")   # another LLP (seed 1), which `fine` did not start from
+  assert main(["pretrain", "--preset", "smoke", "--env", "point", "--steps", "6400", "--seed", "1",
+               "--out", other, "--quiet"]) == 0
   pl = _experiment_module("perturb_llp")
   capsys.readouterr()
   assert pl.main(["--run", run, "--against", fine, "--scales", "0,1", "--draws", "2",
@@ -730,30 +733,37 @@ def test_perturb_llp_on_a_point_run_and_its_errors(tmp_path, capsys):
        "--draws must be positive and every delta (or scale) finite and >= 0"),
       (["--run", fine], f"{fine} is not a pretrain run"),
       (["--run", run, "--against", run],
-       f"{run} is a pretrain run: --method applies to transfer runs only")]:
+       f"{run} is a pretrain run: --method applies to transfer runs only"),
+      (["--run", run, "--steps", "0"], "--steps must be positive, got 0"),
+      (["--run", other, "--against", fine], f"{fine}'s finetune actor did not start from "
+       f"{other}'s LLP (seed index 0)")]:
     with pytest.raises(SystemExit):
       pl.main(argv)
     assert capsys.readouterr().err.strip().splitlines()[-1] == f"perturb_llp.py: error: {message}"
 
 
-def test_critic_gradients_cosine_and_action_gradients_against_finite_differences():
+@pytest.mark.parametrize("atoms", [0, 11])   # a scalar critic, and C51's mean over the atoms
+def test_critic_gradients_cosine_and_action_gradients_against_finite_differences(atoms):
   from hyperjax import networks
+  from hyperjax.config import Config
+  from hyperjax.ddpg import make_q_values
   cg = _experiment_module("critic_gradients")
   a = np.array([[1.0, 0.0], [1.0, 1.0], [0.0, 0.0]], np.float32)
   b = np.array([[2.0, 0.0], [-1.0, 1.0], [1.0, 0.0]], np.float32)
   np.testing.assert_allclose(cg.cosine(a, b), [1.0, 0.0, 0.0], atol=1e-7)   # a zero row: 0
-  critic = networks.critic_init(jax.random.PRNGKey(1), 3, 2, (8,), False)
+  q_values = make_q_values(Config(critic_atoms=atoms, critic_v_min=-10.0, critic_v_max=10.0))
+  critic = networks.critic_init(jax.random.PRNGKey(1), 3, 2, (8,), False, num_atoms=atoms)
   obs = jax.random.normal(jax.random.PRNGKey(2), (4, 3))
   act = jax.random.uniform(jax.random.PRNGKey(3), (4, 2), minval=-1, maxval=1)
-  grads = np.asarray(cg.action_gradients(critic, obs, act))
+  grads = np.asarray(cg.action_gradients(q_values, critic, obs, act))
   assert grads.shape == (2, 4, 2)
   eps = 1e-3
   for j in range(2):
     for d in range(2):
       step = np.zeros(2, np.float32)
       step[d] = eps
-      up = networks.critic_apply(critic, obs, act + step)[j]
-      down = networks.critic_apply(critic, obs, act - step)[j]
+      up = q_values(critic, obs, act + step)[j]
+      down = q_values(critic, obs, act - step)[j]
       np.testing.assert_allclose(grads[j, :, d], (up - down) / (2 * eps), rtol=2e-2, atol=1e-3)
   assert not np.allclose(grads[0], grads[1])   # each critic its own gradient
 
@@ -784,8 +794,12 @@ def test_critic_gradients_on_a_point_run_and_its_errors(tmp_path, capsys):
   for argv, message in [
       (["--llp", run, "--states", "0"], "--states must be positive, got 0"),
       (["--llp", run, "--", "--method", "hlp"],
-       "--method, --dir and --seeds are this script's (finetune, --dir, one seed)")]:
+       "--method, --dir and --seeds are this script's (finetune, --dir, one seed)"),
+      (["--llp", run, "--moved", str(tmp_path / "nope"), "--", "--preset", "smoke", "--steps",
+        "9600", "--critic-warmup-steps", "3200", "--out", str(tmp_path / "cg-bad")],
+       f"{tmp_path / 'nope'} is not a run directory (no config.json)")]:
     with pytest.raises(SystemExit):
       cg.main(argv)
     assert capsys.readouterr().err.strip().splitlines()[-1] == (
         f"critic_gradients.py: error: {message}")
+  assert not os.path.exists(tmp_path / "cg-bad")   # a bad --moved fails before the run
