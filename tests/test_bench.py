@@ -9,6 +9,7 @@ import subprocess
 import sys
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -778,9 +779,11 @@ def test_critic_gradients_on_a_point_run_and_its_errors(tmp_path, capsys):
                "--quiet"]) == 0
   cg = _experiment_module("critic_gradients")
   capsys.readouterr()
-  assert cg.main(["--llp", run, "--moved", fine, "--states", "64", "--", "--preset", "smoke",
-                  "--steps", "9600", "--critic-warmup-steps", "3200",
-                  "--out", str(tmp_path / "cg")]) == 0
+  assert cg.main(["--llp", run, "--moved", fine, "--states", "64", "--truth", "24", "--horizon",
+                  "20", "--truth-step", "1e-3", "--truth-noise", "0.1", "--truth-draws", "2",
+                  "--truth-out", str(tmp_path / "truth.npz"), "--", "--preset", "smoke",
+                  "--steps", "9600",
+                  "--critic-warmup-steps", "3200", "--out", str(tmp_path / "cg")]) == 0
   out = capsys.readouterr().out
   rows = dict(ln.split(" | ")[:2] for ln in out.splitlines() if ln.startswith("| ")
               and not ln.startswith("| run"))
@@ -791,8 +794,39 @@ def test_critic_gradients_on_a_point_run_and_its_errors(tmp_path, capsys):
   # the same program as `fine` up to its end: the moved actor is this run's own, so its change
   # from the LLP and what these critics make of it are this run's first actor updates
   assert float(rows["action change of --moved: RMS per dim"]) > 0
+  kept = rows["truth: states kept (of drawn), their episode steps, horizon"]
+  assert kept.endswith("(of 24), [50, 950), 20") and 0 < int(kept.split()[0]) <= 24
+  # a small step along the critics' gradient raises their Q at every state, one against lowers it
+  gains = {}
+  for way in ("along", "against"):
+    cell = rows[f"truth: a step {way} dQ/da (RMS 0.001 per dim), then the LLP: gain over the "
+                "LLP's action"]
+    gains[way] = cell.split(", ")[0]
+  assert gains["along"].startswith("critics +") and gains["along"].endswith("(1.00)")
+  assert rows["truth: after the first action"] == "the LLP with noise of std 0.1, 2 draws"
+  saved = np.load(tmp_path / "truth.npz")
+  n = int(kept.split()[0])
+  assert list(saved["names"]) == ["llp", "along", "against", "random", "moved1", "moved10",
+                                  "moved20"]
+  assert saved["critics"].shape == saved["rollouts"].shape == saved["steps"].shape == (7, n)
+  assert list(saved["k"]) == [0, 0, 0, 0, 1, 10, 20] and saved["episode_step"].shape == (n,)
+  level = rows["truth: Q^LLP by rollout at the LLP's action: mean; critics minus it: mean, RMS"]
+  assert level.startswith(f"{saved['rollouts'][0].mean():.1f}; "
+                          f"{(saved['critics'][0] - saved['rollouts'][0]).mean():+.1f}, ")
+  assert gains["against"].startswith("critics -") and gains["against"].endswith("(0.00)")
+  assert "truth: the moved actor for 20 steps, then the LLP: rollouts' gain, share > 0, share " \
+         "falling" in rows
   for argv, message in [
       (["--llp", run, "--states", "0"], "--states must be positive, got 0"),
+      (["--llp", run, "--truth", "-1"],
+       "--truth must be >= 0 and --horizon positive, got -1 and 300"),
+      (["--llp", run, "--horizon", "0"],
+       "--truth must be >= 0 and --horizon positive, got 0 and 0"),
+      (["--llp", run, "--truth-t-min", "9", "--truth-t-max", "9"],
+       "--truth-t-min and --truth-t-max must satisfy 0 <= min < max, got 9 and 9"),
+      (["--llp", run, "--truth-step", "nan"], "--truth-step must be finite and positive, got nan"),
+      (["--llp", run, "--truth-draws", "0"], "--truth-noise must be finite and >= 0 and "
+       "--truth-draws positive, got 0.0 and 0"),
       (["--llp", run, "--", "--method", "hlp"],
        "--method, --dir and --seeds are this script's (finetune, --dir, one seed)"),
       (["--llp", run, "--moved", str(tmp_path / "nope"), "--", "--preset", "smoke", "--steps",
@@ -803,3 +837,57 @@ def test_critic_gradients_on_a_point_run_and_its_errors(tmp_path, capsys):
     assert capsys.readouterr().err.strip().splitlines()[-1] == (
         f"critic_gradients.py: error: {message}")
   assert not os.path.exists(tmp_path / "cg-bad")   # a bad --moved fails before the run
+
+
+class _CountEnv:
+  """A counter env for critic_gradients' rollouts: obs ``[t, task]``, reward ``action[0]``, a
+  terminal step once t reaches ``fall_at`` (never when None)."""
+
+  def __init__(self, fall_at=None):
+    self.fall_at = fall_at
+
+  def reset(self, rng, task):
+    from brax.envs.base import State
+    del rng
+    zero = jnp.zeros((), jnp.float32)
+    return State(None, jnp.stack([zero, task[0]]), zero, zero, {}, {})
+
+  def step(self, state, action):
+    t = state.obs[0] + 1.0
+    done = jnp.zeros((), jnp.float32)
+    if self.fall_at is not None:
+      done = (t >= self.fall_at).astype(jnp.float32)
+    return state.replace(obs=state.obs.at[0].set(t), reward=action[0], done=done)
+
+
+def test_critic_gradients_rollouts_and_states_by_hand():
+  cg = _experiment_module("critic_gradients")
+  llp = lambda o: jnp.array([1.0, 0.0])
+  moved = lambda o: jnp.array([2.0, 0.0])
+  start = _CountEnv().reset(None, jnp.array([0.0]))
+  first = jnp.array([5.0, 0.0])
+  for fall_at, k, want_ret, want_steps in [
+      (None, 0, 5 + 0.5 + 0.25 + 0.125, 4),         # first, then the LLP
+      (None, 2, 5 + 0.5 * 2 + 0.25 + 0.125, 4),     # first, one moved step, the LLP
+      (None, 4, 5 + 0.5 * 2 + 0.25 * 2 + 0.125 * 2, 4),
+      (2, 4, 5 + 0.5 * 2, 2)]:                      # a fall at the second step: nothing after
+    ret, steps = cg.branch_returns(_CountEnv(fall_at), llp, moved, 0.5, 4)(
+        start, first, k, jax.random.PRNGKey(0))
+    assert (float(ret), float(steps)) == (want_ret, want_steps)
+  # with noise: the first action as given, the others noisy and clipped to the box (the LLP's
+  # 1.0 can only go down), and the same key gives the same return
+  noisy = cg.branch_returns(_CountEnv(), llp, moved, 0.5, 4, noise=0.3)
+  rets = [float(noisy(start, first, 0, jax.random.PRNGKey(i))[0]) for i in (0, 0, 1)]
+  assert rets[0] == rets[1] != rets[2]
+  assert all(5.0 < r <= 5.875 for r in rets)
+  zero_noise = lambda o: jnp.zeros(1)
+  states, fell, stops = cg.collect_states(_CountEnv(fall_at=6), zero_noise, jnp.array([3.0]), 0.0,
+                                          jax.random.PRNGKey(0), 64, 2, 10)
+  stops = np.asarray(stops)
+  assert 2 <= stops.min() and stops.max() < 10 and len(set(stops)) > 4
+  np.testing.assert_array_equal(np.asarray(states.obs[:, 0]), stops)   # each stopped at its own t
+  np.testing.assert_array_equal(np.asarray(states.obs[:, 1]), 3.0)     # the task given
+  np.testing.assert_array_equal(np.asarray(fell), stops >= 6)          # terminal before its t
+  row = cg.gain_row([1.0, -1.0, 2.0, 0.0], [2.0, -2.0, 4.0, 0.0])
+  # standard errors: sd 1.29 (ddof 1) / 2 = 0.65, twice that for the rollouts
+  assert row == "critics +0.50 +- 0.65 (0.50), rollouts +1.00 +- 1.29 (0.50), corr 1.00"
