@@ -188,7 +188,7 @@ def truth_table(args, cfg, env, policy, frozen, llp_params, ft, learner, q_value
   if args.truth_out:   # every state's numbers, for other statistics than these rows
     np.savez(args.truth_out, names=np.asarray(names), critics=np.stack([q[m] for m in names]),
              rollouts=ret, steps=steps, k=np.asarray([0] + [ks[m] for m in names[1:]]),
-             episode_step=np.asarray(stops)[keep])
+             episode_step=np.asarray(stops)[keep], noise=args.truth_noise, draws=draws)
   step_label = f"RMS {args.truth_step:g} per dim"
   after = (f"the LLP with noise of std {args.truth_noise:g}, {draws} draws" if args.truth_noise
            > 0 else "the LLP, deterministic")
@@ -215,7 +215,8 @@ def truth_table(args, cfg, env, policy, frozen, llp_params, ft, learner, q_value
     else:
       rows.append((f"truth: the moved actor for {ks[m]} steps, then the LLP: rollouts' gain, "
                    "share > 0, share falling",
-                   f"{true_gain.mean():+.2f}, {np.mean(true_gain > 0):.2f}, "
+                   f"{true_gain.mean():+.2f} +- {true_gain.std(ddof=1) / np.sqrt(n):.2f}, "
+                   f"{np.mean(true_gain > 0):.2f}, "
                    f"{np.mean(steps[i] < args.horizon):.2f}"))
   return rows
 

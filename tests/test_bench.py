@@ -810,6 +810,7 @@ def test_critic_gradients_on_a_point_run_and_its_errors(tmp_path, capsys):
                                   "moved20"]
   assert saved["critics"].shape == saved["rollouts"].shape == saved["steps"].shape == (7, n)
   assert list(saved["k"]) == [0, 0, 0, 0, 1, 10, 20] and saved["episode_step"].shape == (n,)
+  assert (float(saved["noise"]), int(saved["draws"])) == (0.1, 2)
   level = rows["truth: Q^LLP by rollout at the LLP's action: mean; critics minus it: mean, RMS"]
   assert level.startswith(f"{saved['rollouts'][0].mean():.1f}; "
                           f"{(saved['critics'][0] - saved['rollouts'][0]).mean():+.1f}, ")
