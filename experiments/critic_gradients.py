@@ -126,12 +126,18 @@ def branch_returns(env, llp_act, moved_act, gamma: float, horizon: int, noise: f
   return one
 
 
+def standard_error(x) -> float:
+  """The standard error of the mean of ``x`` (NaN for fewer than two values)."""
+  x = np.asarray(x, np.float64)
+  return float(x.std(ddof=1) / np.sqrt(x.size)) if x.size > 1 else float("nan")
+
+
 def gain_row(critic_gain, true_gain) -> str:
   """``critics +m +- se (share > 0), rollouts +m +- se (share > 0), corr c`` over the states
   (se: the standard error of the mean)."""
   c, t = np.asarray(critic_gain, np.float64), np.asarray(true_gain, np.float64)
   corr = np.corrcoef(c, t)[0, 1] if c.size > 1 and c.std() > 0 and t.std() > 0 else float("nan")
-  se = lambda x: x.std(ddof=1) / np.sqrt(x.size) if x.size > 1 else float("nan")
+  se = standard_error
   return (f"critics {c.mean():+.2f} +- {se(c):.2f} ({np.mean(c > 0):.2f}), rollouts "
           f"{t.mean():+.2f} +- {se(t):.2f} ({np.mean(t > 0):.2f}), corr {corr:.2f}")
 
@@ -215,7 +221,7 @@ def truth_table(args, cfg, env, policy, frozen, llp_params, ft, learner, q_value
     else:
       rows.append((f"truth: the moved actor for {ks[m]} steps, then the LLP: rollouts' gain, "
                    "share > 0, share falling",
-                   f"{true_gain.mean():+.2f} +- {true_gain.std(ddof=1) / np.sqrt(n):.2f}, "
+                   f"{true_gain.mean():+.2f} +- {standard_error(true_gain):.2f}, "
                    f"{np.mean(true_gain > 0):.2f}, "
                    f"{np.mean(steps[i] < args.horizon):.2f}"))
   return rows
