@@ -137,9 +137,8 @@ def gain_row(critic_gain, true_gain) -> str:
   (se: the standard error of the mean)."""
   c, t = np.asarray(critic_gain, np.float64), np.asarray(true_gain, np.float64)
   corr = np.corrcoef(c, t)[0, 1] if c.size > 1 and c.std() > 0 and t.std() > 0 else float("nan")
-  se = standard_error
-  return (f"critics {c.mean():+.2f} +- {se(c):.2f} ({np.mean(c > 0):.2f}), rollouts "
-          f"{t.mean():+.2f} +- {se(t):.2f} ({np.mean(t > 0):.2f}), corr {corr:.2f}")
+  return (f"critics {c.mean():+.2f} +- {standard_error(c):.2f} ({np.mean(c > 0):.2f}), rollouts "
+          f"{t.mean():+.2f} +- {standard_error(t):.2f} ({np.mean(t > 0):.2f}), corr {corr:.2f}")
 
 
 def truth_table(args, cfg, env, policy, frozen, llp_params, ft, learner, q_values):
