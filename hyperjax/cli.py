@@ -138,7 +138,10 @@ def _add_run_options(parser, presets: str, seeds_help: str) -> None:
                       help="checkpoint the whole training state every N chunks, 0: never "
                       "(default: 5)")
   parser.add_argument("--time-limit", type=float, default=None,
-                      help="stop after the chunk that ends past this many seconds (default: none)")
+                      help="stop after the chunk that ends past this many seconds, counted by "
+                      "pretrain from its compile's start and by transfer from each method's start "
+                      "(its programs are compiled beforehand); the process's start-up, the rest "
+                      "of that chunk and the final evaluation come on top (default: none)")
   parser.add_argument("--target-return", type=float, default=None, metavar="R",
                       help="stop after the first evaluation whose return, averaged over the "
                       "program's runs, reaches R, e.g. 6000, the paper's solve threshold (the "
