@@ -275,8 +275,10 @@ def _fmt_steps(x: float, _pos=None) -> str:
 
 
 def _n_label(counts: list[int]) -> str:
+  """Seeds per direction, for a legend: "n=1 seed", "n=5 seeds", "n=3\u20135 seeds"."""
   low, high = min(counts), max(counts)
-  return f"n={low}" if low == high else f"n={low}\u2013{high}"
+  return (f"n={low} seed{'' if low == 1 else 's'}" if low == high
+          else f"n={low}\u2013{high} seeds")
 
 
 def _return_label(runs: list[Run]) -> str:
@@ -385,7 +387,7 @@ def figure_transfer(runs: list[str], out_png: str) -> str:
   colors = _colors(methods)
   counts = {m: [len({(c.run, c.seed) for c in curves if c.method == m and c.direction == d})
                 for d in directions] for m in methods}
-  labels = {m: f"{m} ({_n_label([k for k in counts[m] if k])} seeds)" for m in methods}
+  labels = {m: f"{m} ({_n_label([k for k in counts[m] if k])})" for m in methods}
   plt = _pyplot()
   ncols = 2 if len(directions) <= 4 else 3
   ncols = min(ncols, len(directions))

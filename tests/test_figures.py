@@ -208,6 +208,14 @@ def test_short_names_tell_runs_apart():
   assert figures._split_label("hlp") == ("", "hlp")
 
 
+def test_legend_counts_seeds_in_the_singular_and_the_plural():
+  """Figure 3's legend: seeds per direction, one count or a range where directions differ."""
+  assert figures._n_label([1, 1]) == "n=1 seed"
+  assert figures._n_label([5, 5, 5, 5]) == "n=5 seeds"
+  assert figures._n_label([3, 5]) == "n=3\u20135 seeds"
+  assert figures._n_label([1, 2]) == "n=1\u20132 seeds"
+
+
 def test_no_runs_raises(tmp_path, capsys):
   empty = tmp_path / "runs"
   empty.mkdir()
