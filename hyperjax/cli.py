@@ -180,7 +180,10 @@ def build_parser() -> argparse.ArgumentParser:
   t.add_argument("--dir", default=None, dest="dirs",
                  help="target direction(s): +x, -x, +y, -y, degrees, a comma list, or all")
   t.add_argument("--method", default="hlp", help=f"one of {', '.join(METHODS)}, a comma list, or all")
-  t.add_argument("--llp", default=None, help="pretrain run directory (default: the newest under runs/)")
+  t.add_argument("--llp", default=None,
+                 help="pretrain run directory, or a .tgz, .tar.gz or .tar archive holding one "
+                 "(such as the committed docs/gpu-*/pre.tgz), unpacked into the transfer's run "
+                 "directory as llp_run/ (default: the newest run under runs/)")
   _add_run_options(t, presets, seeds_help="seeds per direction (default: 1)")
   t.add_argument("--actor-anchor", type=parse_anchor_weights, default=None, dest="actor_anchors",
                  metavar="W[,W...]",

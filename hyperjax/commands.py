@@ -179,7 +179,7 @@ def transfer(args) -> str:
     run_dir, meta = _resume_meta(resume, "transfer")
     dirs, methods, seeds, preset = meta["directions"], meta["methods"], meta["seeds"], meta["preset"]
     anchors = meta.get("anchors")
-    llp_dir = runio.find_llp(run_dir, meta["llp"])
+    llp_dir, archive = runio.find_llp(run_dir, meta["llp"]), None
     llp_cfg, frozen_all = checkpoint.load_llp(llp_dir)
     cfgs = {m: Config.from_dict(c) for m, c in meta["configs"].items()}
     cfg0 = cfgs[methods[0]]
@@ -190,6 +190,12 @@ def transfer(args) -> str:
     dirs = parse_dirs(args.dirs)
     methods = parse_methods(args.method)
     llp_dir = args.llp or newest_pretrain_run()
+    archive = llp_dir if runio.is_archive(llp_dir) else None
+    if archive:
+      llp_dir = runio.unpack_llp_archive(archive)
+    elif os.path.isfile(llp_dir):
+      raise UsageError(f"--llp {llp_dir} is a file: pass a pretrain run directory or an archive "
+                       f"of one ({', '.join(runio.ARCHIVE_SUFFIXES)})")
     llp_cfg, frozen_all = checkpoint.load_llp(llp_dir)
     preset = default_preset(args.preset)
     overrides = _config_overrides(args, skip=("steps", "method", "direction"))
@@ -217,15 +223,20 @@ def transfer(args) -> str:
     seeds = [cfg0.seed + i for i in range(args.seeds)]
     _keys(seeds)   # a bad seed fails here, before the run directory exists
     run_dir = runio.new_run_dir("transfer", args.out, args.force)
+    if archive:   # the run keeps the LLP it trains over
+      llp_dir = runio.adopt_llp(llp_dir, run_dir)
     runio.write_config(run_dir, "transfer", cfg0, preset=preset, seeds=seeds, directions=dirs,
                        methods=methods, llp=os.path.abspath(llp_dir),
                        configs={m: c.to_dict() for m, c in cfgs.items()},
-                       anchors=list(anchors) if anchors else None)
+                       anchors=list(anchors) if anchors else None,
+                       **({"llp_archive": os.path.abspath(archive)} if archive else {}))
   batch = [(d, s) for d in dirs for s in seeds]
   writer = runio.MetricsWriter(run_dir)
   weights = f", actor anchor weights {', '.join(f'{w:g}' for w in anchors)}" if anchors else ""
-  print(f"[transfer] run directory {run_dir}: LLP {llp_dir}, directions {', '.join(dirs)}, "
-        f"methods {', '.join(methods)}, {len(seeds)} seed(s) (preset {preset}){weights}")
+  unpacked = f" (unpacked from {archive})" if archive else ""
+  print(f"[transfer] run directory {run_dir}: LLP {llp_dir}{unpacked}, directions "
+        f"{', '.join(dirs)}, methods {', '.join(methods)}, {len(seeds)} seed(s) (preset {preset})"
+        f"{weights}")
   done_path = os.path.join(run_dir, "methods_done.json")
   done = json.load(open(done_path)) if resume and os.path.isfile(done_path) else {}
   pending = [m for m in methods if m not in done]

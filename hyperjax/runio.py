@@ -97,14 +97,72 @@ def read_config(run_dir: str) -> dict:
 def find_llp(run_dir: str, recorded: str) -> str:
   """The LLP run a transfer run was trained over: the path recorded in its config.json or, when
   the runs were moved together (copied back from a GPU machine, say), the folder of that name
-  beside ``run_dir``. A one-line error names both places when neither holds it."""
-  beside = os.path.join(os.path.dirname(os.path.abspath(run_dir)),
-                        os.path.basename(os.path.normpath(recorded)))
-  for path in (recorded, beside):
+  beside ``run_dir``, or inside it (``LLP_IN_RUN``, unpacked there from an archive). A one-line
+  error names the places when none holds it."""
+  name = os.path.basename(os.path.normpath(recorded))
+  beside = os.path.join(os.path.dirname(os.path.abspath(run_dir)), name)
+  inside = os.path.join(run_dir, LLP_IN_RUN)
+  places = [recorded, beside] + ([inside] if name == LLP_IN_RUN else [])
+  for path in places:
     if os.path.isfile(os.path.join(path, "config.json")):
       return path
-  raise ValueError(f"the LLP of {run_dir} is gone: it is neither at {recorded} nor at {beside}, "
-                   "and its frozen params are needed")
+  raise ValueError(f"the LLP of {run_dir} is gone: it is neither at {recorded} nor at "
+                   f"{' nor at '.join(places[1:])}, and its frozen params are needed")
+
+
+# An LLP given as an archive of its pretrain run (a run directory packed with `tar czf`, as the
+# GPU sessions' committed docs/*/pre.tgz): unpacked into the transfer's run directory, under this
+# name, so that the run holds the LLP it was trained over (resume and render find it there).
+LLP_IN_RUN = "llp_run"
+ARCHIVE_SUFFIXES = (".tgz", ".tar.gz", ".tar")
+
+
+def is_archive(path: str) -> bool:
+  return os.path.isfile(path) and path.lower().endswith(ARCHIVE_SUFFIXES)
+
+
+def unpack_llp_archive(archive: str) -> str:
+  """Unpacks ``archive`` into a fresh temporary folder and returns the one pretrain run in it (a
+  folder with config.json and llp/); ``adopt_llp`` moves it into the transfer's run directory.
+  The folder is removed when the process exits if it was not adopted. A one-line ValueError for
+  an archive that cannot be read, holds a member that would land outside the folder (an absolute
+  path, '..', a link) or holds no run or several."""
+  import atexit
+  import shutil
+  import tarfile
+  import tempfile
+  try:
+    with tarfile.open(archive) as tar:
+      members = tar.getmembers()
+      for m in members:
+        parts = m.name.replace("\\", "/").split("/")
+        if m.name.startswith(("/", "\\")) or ".." in parts or not (m.isfile() or m.isdir()):
+          raise ValueError(f"--llp {archive}: refusing to unpack {m.name!r} (an absolute path, "
+                           "'..', a link or a device would land outside the run)")
+      tmp = tempfile.mkdtemp(prefix="hyperjax-llp-")
+      atexit.register(shutil.rmtree, tmp, True)
+      extra = {"filter": "data"} if hasattr(tarfile, "data_filter") else {}
+      tar.extractall(tmp, members=members, **extra)
+  except (tarfile.TarError, EOFError, OSError) as e:   # EOFError: a truncated gzip stream
+    why = (str(e).splitlines() or [""])[0].rstrip(":") or type(e).__name__   # tarfile's is long
+    raise ValueError(f"--llp {archive} cannot be read as a tar archive: {why}") from None
+  runs = sorted(d for d, dirs, files in os.walk(tmp) if "config.json" in files and "llp" in dirs)
+  if len(runs) != 1:
+    found = ", ".join(os.path.relpath(r, tmp) for r in runs)
+    raise ValueError(f"--llp {archive} holds {len(runs) or 'no'} pretrain run"
+                     f"{'s' if len(runs) > 1 else ''} (a folder with config.json and llp/)"
+                     + (f": {found}; unpack it and pass one" if runs else ""))
+  return runs[0]
+
+
+def adopt_llp(unpacked: str, run_dir: str) -> str:
+  """Moves an unpacked LLP run into ``run_dir`` as ``LLP_IN_RUN``; returns its new path."""
+  import shutil
+  dest = os.path.join(run_dir, LLP_IN_RUN)
+  if os.path.isdir(dest):   # an earlier run's, in an --out given with --force
+    shutil.rmtree(dest)
+  shutil.move(unpacked, dest)
+  return dest
 
 
 class MetricsWriter:

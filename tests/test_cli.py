@@ -14,6 +14,7 @@ import shutil
 import contextlib
 import io
 import subprocess
+import tarfile
 import traceback
 import sys
 import time
@@ -22,7 +23,7 @@ import jax
 import numpy as np
 import pytest
 
-from hyperjax import checkpoint, cli
+from hyperjax import checkpoint, cli, runio
 from hyperjax.config import Config
 from hyperjax.runio import METRIC_COLUMNS
 
@@ -289,6 +290,39 @@ def test_transfer_takes_the_newest_llp_and_writes_metrics_and_params(workspace, 
   assert not os.path.exists(transfer_run / "zeroshot")   # evaluated only, nothing trained
 
 
+def test_transfer_takes_an_archived_llp_and_keeps_it_in_its_run(workspace, transfer_run, tmp_path):
+  """`--llp RUN.tgz` (a pretrain run packed as the GPU sessions' docs/*/pre.tgz are): the run is
+  unpacked into the transfer's run directory as llp_run/, config.json names it and the archive,
+  its zero-shot rows are those of the same LLP given as a folder, and a run moved elsewhere still
+  finds its LLP (resume and render look there); nothing is left in the temporary folder."""
+  archive = tmp_path / "p.tgz"
+  with tarfile.open(archive, "w:gz") as tar:
+    tar.add(workspace / "runs" / "p", arcname="runs/p")
+  out = tmp_path / "tr"
+  tmp = tmp_path / "tmp"
+  tmp.mkdir()
+  proc = subprocess.run([sys.executable, "-m", "hyperjax", "transfer", "--dir", "-x", "--method",
+                         "zeroshot", "--preset", "smoke", "--llp", str(archive), "--out", str(out)],
+                        cwd=str(tmp_path), env=dict(cli_env(), TMPDIR=str(tmp)),
+                        capture_output=True, text=True, timeout=600)
+  assert_ok(proc)
+  assert f"LLP {out / 'llp_run'} (unpacked from {archive})" in proc.stdout
+  meta = json.loads((out / "config.json").read_text())
+  assert meta["llp"] == str(out / "llp_run") and meta["llp_archive"] == str(archive)
+  assert {"config.json", "metrics.csv", "llp"} <= set(os.listdir(out / "llp_run"))
+  assert os.listdir(tmp) == []
+  drop_wall = lambda rows: [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
+  assert drop_wall(read_rows(out)[1]) == drop_wall(
+      [r for r in read_rows(transfer_run)[1] if r["method"] == "zeroshot"])
+  moved = tmp_path / "elsewhere" / "tr"
+  shutil.move(str(out), str(moved))
+  assert runio.find_llp(str(moved), meta["llp"]) == str(moved / "llp_run")
+  shutil.rmtree(moved / "llp_run")
+  with pytest.raises(ValueError, match="the LLP of .* is gone: it is neither at .* nor at "
+                     ".*llp_run"):
+    runio.find_llp(str(moved), meta["llp"])
+
+
 def test_anchor_weights_train_in_one_program_and_weight_0_is_the_paper_method(
     workspace, transfer_run, tmp_path):
   """`--actor-anchor 0,1`: each method trains both weights in one program. Its weight-0 runs are
@@ -422,6 +456,12 @@ def _bad_cases():
                                   "{notrun}"]),
       ("transfer-llp-corrupt", ["transfer", "--dir", "+x", "--preset", "smoke", "--llp",
                                 "{corrupt}"]),
+      ("transfer-llp-a-file", [*transfer_x[:-1], "{notrun}/notes.txt"]),
+      ("transfer-llp-not-a-tar", [*transfer_x[:-1], "{archives}/notes.tgz"]),
+      ("transfer-llp-archive-truncated", [*transfer_x[:-1], "{archives}/truncated.tgz"]),
+      ("transfer-llp-archive-no-run", [*transfer_x[:-1], "{archives}/notes-only.tar.gz"]),
+      ("transfer-llp-archive-two-runs", [*transfer_x[:-1], "{archives}/two-runs.tgz"]),
+      ("transfer-llp-archive-unsafe", [*transfer_x[:-1], "{archives}/escape.tar"]),
       ("transfer-no-runs", ["transfer", "--dir", "+x", "--preset", "smoke"]),
       ("transfer-out-exists", [*transfer_x, "--out", "{existing}"]),
       ("transfer-env-clash", ["transfer", "--dir", "+x", "--preset", "smoke", "--env", "ant",
@@ -460,6 +500,13 @@ EXPECTED_IN_MESSAGE = {
     "pretrain-out-exists": "already exists",
     "transfer-out-exists": "already exists",
     "transfer-llp-corrupt": "cannot be read",
+    "transfer-llp-a-file": "notes.txt is a file: pass a pretrain run directory or an archive",
+    "transfer-llp-not-a-tar": "notes.tgz cannot be read as a tar archive",
+    "transfer-llp-archive-truncated": "truncated.tgz cannot be read as a tar archive",
+    "transfer-llp-archive-no-run": "notes-only.tar.gz holds no pretrain run (a folder with",
+    "transfer-llp-archive-two-runs": "holds 2 pretrain runs (a folder with config.json and llp/): "
+                                     "runs/a, runs/b; unpack it and pass one",
+    "transfer-llp-archive-unsafe": "refusing to unpack '../escape.txt'",
     "transfer-obs-size": "dim observations",
     "transfer-env-clash": "must match the LLP",
     "transfer-seed-overflow": "64-bit",
@@ -513,8 +560,21 @@ def bad_results(workspace, tmp_path_factory):
   existing = root / "existing"
   existing.mkdir()
   (existing / "keep.txt").write_text("keep me\n")
-  paths = dict(llp=llp, notrun=notrun, corrupt=corrupt, antcfg=antcfg, existing=existing)
-  watched = [workspace / "runs", notrun, corrupt, antcfg, existing]
+  archives = root / "archives"   # --llp archives that hold no single safe run
+  archives.mkdir()
+  (archives / "notes.tgz").write_text("not a tar\n")
+  with tarfile.open(archives / "two-runs.tgz", "w:gz") as tar:
+    tar.add(llp, arcname="runs/a")
+    tar.add(llp, arcname="runs/b")
+  (archives / "truncated.tgz").write_bytes((archives / "two-runs.tgz").read_bytes()[:2000])
+  with tarfile.open(archives / "notes-only.tar.gz", "w:gz") as tar:
+    tar.add(notrun / "notes.txt", arcname="runs/x/notes.txt")
+  with tarfile.open(archives / "escape.tar", "w") as tar:
+    tar.add(llp, arcname="runs/p")
+    tar.add(notrun / "notes.txt", arcname="../escape.txt")
+  paths = dict(llp=llp, notrun=notrun, corrupt=corrupt, antcfg=antcfg, existing=existing,
+               archives=archives)
+  watched = [workspace / "runs", notrun, corrupt, antcfg, existing, archives]
 
   def one(case):
     """In-process (start-up is most of a subprocess's cost); a few cases also in a subprocess."""
