@@ -199,7 +199,8 @@ def build_parser() -> argparse.ArgumentParser:
   f.add_argument("--out", default=os.path.join("runs", "figures"), help="output folder (default: runs/figures)")
 
   r = sub.add_parser("render", help="video and top-down trajectory of one episode of a trained policy")
-  r.add_argument("--run", required=True, help="pretrain or transfer run directory")
+  r.add_argument("--run", required=True, help="pretrain or transfer run directory, or a .tgz, "
+                 ".tar.gz or .tar archive of a pretrain run (with --out)")
   r.add_argument("--dir", default=None, help="target direction (default: the run's own)")
   r.add_argument("--out", default=None, help="output folder (default: the run directory)")
   r.add_argument("--method", default=None, help="method to render from a transfer run (default: its first)")

@@ -561,8 +561,13 @@ def render_command(args) -> list[str]:
   width = getattr(args, "width", None)
   if width is not None and not 64 <= width <= 4096:
     raise ValueError(f"--width must be between 64 and 4096 pixels, got {width}")
-  spec = load_run_policy(args.run, args.method, args.dir, args.seed_index)
-  out = args.out or args.run
+  run = args.run
+  if runio.is_archive(run):   # a packed pretrain run (docs/*/pre.tgz): unpacked for the process
+    if not args.out:
+      raise ValueError(f"--run {run} is an archive: pass --out, the folder for the video")
+    run = runio.unpack_llp_archive(run, option="--run")
+  spec = load_run_policy(run, args.method, args.dir, args.seed_index)
+  out = args.out or run
   runio.make_dirs(out, "output folder")   # before the rollout and the frames, not after
   steps = spec.cfg.episode_length if args.steps is None else args.steps
   mp4 = has_mp4_writer()

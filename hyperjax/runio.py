@@ -121,12 +121,12 @@ def is_archive(path: str) -> bool:
   return os.path.isfile(path) and path.lower().endswith(ARCHIVE_SUFFIXES)
 
 
-def unpack_llp_archive(archive: str) -> str:
+def unpack_llp_archive(archive: str, option: str = "--llp") -> str:
   """Unpacks ``archive`` into a fresh temporary folder and returns the one pretrain run in it (a
   folder with config.json and llp/); ``adopt_llp`` moves it into the transfer's run directory.
   The folder is removed when the process exits if it was not adopted. A one-line ValueError for
   an archive that cannot be read, holds a member that would land outside the folder (an absolute
-  path, '..', a link) or holds no run or several."""
+  path, '..', a link) or holds no run or several; ``option`` names the option that gave it."""
   import atexit
   import shutil
   import tarfile
@@ -137,7 +137,7 @@ def unpack_llp_archive(archive: str) -> str:
       for m in members:
         parts = m.name.replace("\\", "/").split("/")
         if m.name.startswith(("/", "\\")) or ".." in parts or not (m.isfile() or m.isdir()):
-          raise ValueError(f"--llp {archive}: refusing to unpack {m.name!r} (an absolute path, "
+          raise ValueError(f"{option} {archive}: refusing to unpack {m.name!r} (an absolute path, "
                            "'..', a link or a device would land outside the run)")
       tmp = tempfile.mkdtemp(prefix="hyperjax-llp-")
       atexit.register(shutil.rmtree, tmp, True)
@@ -145,11 +145,11 @@ def unpack_llp_archive(archive: str) -> str:
       tar.extractall(tmp, members=members, **extra)
   except (tarfile.TarError, EOFError, OSError) as e:   # EOFError: a truncated gzip stream
     why = (str(e).splitlines() or [""])[0].rstrip(":") or type(e).__name__   # tarfile's is long
-    raise ValueError(f"--llp {archive} cannot be read as a tar archive: {why}") from None
+    raise ValueError(f"{option} {archive} cannot be read as a tar archive: {why}") from None
   runs = sorted(d for d, dirs, files in os.walk(tmp) if "config.json" in files and "llp" in dirs)
   if len(runs) != 1:
     found = ", ".join(os.path.relpath(r, tmp) for r in runs)
-    raise ValueError(f"--llp {archive} holds {len(runs) or 'no'} pretrain run"
+    raise ValueError(f"{option} {archive} holds {len(runs) or 'no'} pretrain run"
                      f"{'s' if len(runs) > 1 else ''} (a folder with config.json and llp/)"
                      + (f": {found}; unpack it and pass one" if runs else ""))
   return runs[0]

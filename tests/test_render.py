@@ -71,6 +71,37 @@ def test_render_writes_a_gif_of_every_state_and_a_trajectory_png(pretrain_run, c
   assert png.read_bytes()[:8] == PNG_MAGIC
 
 
+def test_an_archived_pretrain_run_renders_into_out_as_its_folder_does(pretrain_run, tmp_path,
+                                                                      capsys):
+  """`--run RUN.tgz` (as the committed docs/*/pre.tgz): the same episode as the folder gives,
+  written to --out; without --out, or with an archive holding no pretrain run, a one-line
+  error."""
+  import tarfile
+  archive = tmp_path / "pre.tgz"
+  with tarfile.open(archive, "w:gz") as tar:
+    tar.add(pretrain_run, arcname="runs/pre")
+  args = ["render", "--dir", "+y", "--steps", "12"]
+  assert main([*args, "--run", str(pretrain_run), "--out", str(tmp_path / "folder")]) == 0
+  assert main([*args, "--run", str(archive), "--out", str(tmp_path / "packed")]) == 0
+  err = capsys.readouterr().err
+  assert err.count("[render] pretrain, direction +y, seed 0: return ") == 2
+  first, second = [line for line in err.splitlines() if "return" in line]
+  assert first == second
+  name = "episode-pretrain_+y_seed0.gif"
+  assert np.array_equal(iio.imread(tmp_path / "folder" / name, index=None),
+                        iio.imread(tmp_path / "packed" / name, index=None))
+  assert main([*args, "--run", str(archive)]) == 2
+  assert capsys.readouterr().err == (f"hyperjax: error: --run {archive} is an archive: pass "
+                                     "--out, the folder for the video\n")
+  empty = tmp_path / "empty.tar"
+  with tarfile.open(empty, "w") as tar:
+    tar.add(pretrain_run / "config.json", arcname="config.json")
+  assert main([*args, "--run", str(empty), "--out", str(tmp_path / "none")]) == 2
+  assert "holds no pretrain run" in capsys.readouterr().err
+  assert not (tmp_path / "none").exists() and not any(
+      tmp_path.joinpath(d).exists() for d in ("runs", "pre"))
+
+
 def test_frame_every_keeps_every_kth_state_and_the_last_at_real_speed(pretrain_run, tmp_path,
                                                                        capsys):
   out = tmp_path / "small"
