@@ -23,7 +23,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import jax
 import numpy as np
 
-from hyperjax import runio
+from hyperjax import cli, runio
 from hyperjax.commands import build_env
 from hyperjax.config import TRACED_FIELDS, Config, make_config
 from hyperjax.ddpg import make_actor_policy
@@ -32,7 +32,20 @@ from hyperjax.runner import run_training, stack_hparams
 DEFAULT_GRID = ["actor_lr=1e-4,3e-4,1e-3", "expl_noise=0.1,0.3"]
 
 
+def _parse_value(field, text):
+  """One grid value, parsed as the CLI parses the field's option (``hyperjax.cli``): a bool must
+  be true/false (or 1/0, yes/no, on/off), an int an integer, a tuple field's value ``256x256``."""
+  parse = cli._field_type(field)
+  if parse is float:
+    try:
+      return float(text)
+    except ValueError:
+      raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+  return parse(text)
+
+
 def parse_grid(items):
+  """``name=v1,v2`` items as {field: [values]}; a one-line ValueError names a bad item."""
   fields = {f.name: f for f in dataclasses.fields(Config)}
   grid = {}
   for item in items:
@@ -42,29 +55,46 @@ def parse_grid(items):
     name = name.strip().replace("-", "_")
     if name not in fields:
       raise ValueError(f"unknown config field {name!r} in the grid")
-    default = fields[name].default
-    parse = type(default) if default is not None and not isinstance(default, tuple) else str
-    if isinstance(default, bool):
-      parse = lambda v: v.lower() in ("1", "true", "yes")
-    if isinstance(default, tuple):
-      parse = lambda v: tuple(int(x) for x in v.split("x"))
-    grid[name] = [parse(v) if parse is not int else int(float(v)) for v in values.split(",")]
+    if name in grid:
+      raise ValueError(f"{name} is in the grid twice: give its values in one item, name=v1,v2")
+    parsed = []
+    for text in values.split(","):
+      try:
+        value = _parse_value(fields[name], text.strip())
+      except argparse.ArgumentTypeError as e:
+        raise ValueError(f"grid item {item!r}: {e}") from None
+      if value in parsed:   # the same point twice would pool its seeds into one row
+        raise ValueError(f"grid item {item!r} lists {text.strip()!r} twice")
+      parsed.append(value)
+    grid[name] = parsed
   return grid
 
 
+class _Parser(argparse.ArgumentParser):
+  def error(self, message):   # one line, exit 2, no usage dump (as the CLI's)
+    sys.stderr.write(f"sweep: error: {message}\n")
+    raise SystemExit(2)
+
+
 def main(argv=None):
-  p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+  p = _Parser(description=__doc__.splitlines()[0])
   p.add_argument("--preset", default=None)
   p.add_argument("--env", default=None)
-  p.add_argument("--seeds", type=int, default=2)
-  p.add_argument("--steps", type=int, default=None)
+  p.add_argument("--seeds", type=cli._parse_int, default=2)
+  p.add_argument("--steps", type=cli._parse_int, default=None)
   p.add_argument("--out", default=None)
+  p.add_argument("--force", action="store_true", help="write into an existing --out folder")
   p.add_argument("--grid", nargs="*", default=None, help="name=v1,v2 ... (default: "
                  + " ".join(DEFAULT_GRID) + ")")
   p.add_argument("--set", nargs="*", default=[], help="fixed overrides name=value")
   p.add_argument("--quiet", action="store_true")
-  args = p.parse_args(argv)
   try:
+    args = p.parse_args(argv)
+  except SystemExit as e:   # --help (0) or a bad option (2, its line already written)
+    return e.code
+  try:
+    if args.seeds <= 0:
+      raise ValueError(f"--seeds must be positive, got {args.seeds}")
     grid = parse_grid(args.grid or DEFAULT_GRID)
     fixed = {k: v[0] for k, v in parse_grid(args.set).items()}
     if "actor_anchor" in grid or "actor_anchor" in fixed:
@@ -78,10 +108,10 @@ def main(argv=None):
     combos_traced = list(itertools.product(*[grid[n] for n in traced_names]))
     cfgs = [make_config(preset, steps=args.steps, **base, **dict(zip(static_names, cs)))
             for cs in combos_static]
+    out = runio.new_run_dir("sweep", args.out, args.force)
   except ValueError as e:
     print(f"sweep: error: {e}", file=sys.stderr)
     return 2
-  out = runio.new_run_dir("sweep", args.out)
   results, all_rows = [], []
   for cs, cfg in zip(combos_static, cfgs):
     env = build_env(cfg)

@@ -6,6 +6,8 @@ round float32 differently; training amplifies those last-bit differences (action
 min over critics, relu kinks), so equality is asserted to within ATOL on parameters and RTOL on
 eval returns: a wrong key or a skipped update moves them by orders of magnitude more."""
 
+import os
+
 import chex
 import jax
 import jax.numpy as jnp
@@ -458,6 +460,50 @@ def test_sweep_script_ranks_grid_points(tmp_path):
   assert finals == sorted(finals, reverse=True)
   assert sweep.main(["--grid", "nope=1"]) == 2
   assert sweep.main(["--grid", "actor_anchor=0,1"]) == 2   # transfer's: pretraining has no LLP
+
+
+SWEEP_BAD_INPUT = [
+    (["--grid", "layer_norm=ture"],
+     "grid item 'layer_norm=ture': expected true or false, got 'ture'"),
+    (["--grid", "batch_size=1.5"], "grid item 'batch_size=1.5': expected an integer, got '1.5'"),
+    (["--grid", "actor_lr=abc"], "grid item 'actor_lr=abc': expected a number, got 'abc'"),
+    (["--grid", "actor_lr="], "grid item 'actor_lr=': expected a number, got ''"),
+    (["--grid", "actor_lr=1e-4,1e-4"], "grid item 'actor_lr=1e-4,1e-4' lists '1e-4' twice"),
+    (["--grid", "tau=0.005", "tau=0.05"], "tau is in the grid twice"),
+    (["--grid", "actor_hidden=64x64,6x"], None),   # "6x" is (6,): a valid one-layer width
+    (["--grid", "actor_hidden=64x64,ax4"], "grid item 'actor_hidden=64x64,ax4': expected "
+                                            "comma-separated integers"),
+    (["--seeds", "0"], "--seeds must be positive, got 0"),
+    (["--seeds", "-2"], "--seeds must be positive, got -2"),
+    (["--seeds", "two"], "argument --seeds: expected an integer, got 'two'"),
+    (["--out", "{existing}"], "already exists: pass --force"),
+    (["--set", "gamma=1.0"], "gamma must be in (0, 1), got 1.0"),
+    (["--no-such-option"], "unrecognized arguments: --no-such-option"),
+]
+
+
+@pytest.mark.parametrize("argv, message", SWEEP_BAD_INPUT, ids=lambda v: " ".join(v)
+                         if isinstance(v, list) else None)
+def test_sweep_bad_input_is_one_line_exit_2_and_writes_nothing(argv, message, tmp_path,
+                                                               monkeypatch, capsys):
+  """The sweep's own checks, before anything compiles: a bool, int or tuple value the CLI would
+  refuse, a value or a field listed twice (their seeds would pool into one row), no seeds, an
+  --out that exists; each one line on stderr, exit 2, no run directory."""
+  import importlib.util
+  spec = importlib.util.spec_from_file_location("sweep", os.path.join(
+      os.path.dirname(__file__), "..", "experiments", "sweep.py"))
+  sweep = importlib.util.module_from_spec(spec)
+  spec.loader.exec_module(sweep)
+  (tmp_path / "existing").mkdir()
+  monkeypatch.chdir(tmp_path)
+  argv = [a.replace("{existing}", str(tmp_path / "existing")) for a in argv]
+  if message is None:   # valid: parsed as the CLI parses --actor-hidden
+    assert sweep.parse_grid(argv[1:]) == {"actor_hidden": [(64, 64), (6,)]}
+    return
+  assert sweep.main(["--preset", "smoke", "--env", "point", *argv]) == 2
+  err = capsys.readouterr().err
+  assert err.count("\n") == 1 and err.startswith("sweep: error: ") and message in err, err
+  assert sorted(os.listdir(tmp_path)) == ["existing"] and not os.listdir(tmp_path / "existing")
 
 
 def _first_iteration_reference(cfg, env, policy, state, hp):
