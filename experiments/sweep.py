@@ -24,7 +24,7 @@ import jax
 import numpy as np
 
 from hyperjax import cli, runio
-from hyperjax.commands import build_env
+from hyperjax.commands import build_env, check_seeds
 from hyperjax.config import TRACED_FIELDS, Config, make_config
 from hyperjax.ddpg import make_actor_policy
 from hyperjax.runner import run_training, stack_hparams
@@ -93,8 +93,7 @@ def main(argv=None):
   except SystemExit as e:   # --help (0) or a bad option (2, its line already written)
     return e.code
   try:
-    if args.seeds <= 0:
-      raise ValueError(f"--seeds must be positive, got {args.seeds}")
+    check_seeds(args.seeds)
     grid = parse_grid(args.grid or DEFAULT_GRID)
     fixed = {k: v[0] for k, v in parse_grid(args.set).items()}
     if "actor_anchor" in grid or "actor_anchor" in fixed:

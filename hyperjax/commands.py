@@ -32,6 +32,19 @@ def build_env(cfg):
                     observe_task=cfg.observe_task, **options)
 
 
+# More seeds than this in one program is a typo (1e20), not a run: each seed has its own envs and
+# replay buffer, and listing the seeds alone would take the machine's memory and hang.
+MAX_SEEDS = 2 ** 16
+
+
+def check_seeds(n: int) -> None:
+  if n <= 0:
+    raise UsageError(f"--seeds must be positive, got {n}")
+  if n > MAX_SEEDS:
+    raise UsageError(f"--seeds {n} is more than one program can hold (at most {MAX_SEEDS}: each "
+                     "seed has its own envs and replay buffer)")
+
+
 def _keys(seeds):
   try:
     return jax.numpy.stack([jax.random.PRNGKey(s) for s in seeds])
@@ -50,8 +63,7 @@ def pretrain(args) -> str:
       raise UsageError(f"{run_dir} is already complete (it has llp/); nothing to resume")
     env, keys = build_env(cfg), _keys(seeds)
   else:
-    if args.seeds <= 0:
-      raise UsageError(f"--seeds must be positive, got {args.seeds}")
+    check_seeds(args.seeds)
     preset = default_preset(args.preset)
     overrides = _config_overrides(args, skip=("steps", "method"))
     cfg = make_config(preset, steps=args.steps, **overrides)
@@ -156,7 +168,9 @@ def parse_dirs(text: str) -> list[str]:
   dirs = [d.strip() for d in text.split(",")]
   for d in dirs:
     parse_direction(d)   # ValueError names the valid forms
-  return [direction_label(d) for d in dirs]
+  labels = [direction_label(d) for d in dirs]
+  _refuse_repeats("--dir", text, labels)   # "180" is "-x": the same runs twice
+  return labels
 
 
 def parse_methods(text: str) -> list[str]:
@@ -166,7 +180,15 @@ def parse_methods(text: str) -> list[str]:
   for m in methods:
     if m not in METHODS:
       raise UsageError(f"unknown method {m!r}: expected one of {', '.join(METHODS)}, or all")
+  _refuse_repeats("--method", text, methods)
   return methods
+
+
+def _refuse_repeats(option: str, text: str, items: list[str]) -> None:
+  """Two runs with one label would write the same rows and params: a one-line error instead."""
+  for i, item in enumerate(items):
+    if item in items[:i]:
+      raise UsageError(f"{option} {text!r} names {item} twice")
 
 
 def transfer(args) -> str:
@@ -185,8 +207,7 @@ def transfer(args) -> str:
     cfg0 = cfgs[methods[0]]
     env = build_env(cfg0)
   else:
-    if args.seeds <= 0:
-      raise UsageError(f"--seeds must be positive, got {args.seeds}")
+    check_seeds(args.seeds)
     dirs = parse_dirs(args.dirs)
     methods = parse_methods(args.method)
     llp_dir = args.llp or newest_pretrain_run()

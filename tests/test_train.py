@@ -476,6 +476,7 @@ SWEEP_BAD_INPUT = [
     (["--seeds", "0"], "--seeds must be positive, got 0"),
     (["--seeds", "-2"], "--seeds must be positive, got -2"),
     (["--seeds", "two"], "argument --seeds: expected an integer, got 'two'"),
+    (["--seeds", "1e20"], "--seeds 100000000000000000000 is more than one program can hold"),
     (["--out", "{existing}"], "already exists: pass --force"),
     (["--set", "gamma=1.0"], "gamma must be in (0, 1), got 1.0"),
     (["--no-such-option"], "unrecognized arguments: --no-such-option"),
