@@ -562,6 +562,9 @@ def render_command(args) -> list[str]:
   if width is not None and not 64 <= width <= 4096:
     raise ValueError(f"--width must be between 64 and 4096 pixels, got {width}")
   run = args.run
+  if not run.strip():   # `make render` without RUN=
+    raise ValueError("--run is empty: name a pretrain or transfer run directory "
+                     "(make render RUN=runs/<run>)")
   if runio.is_archive(run):   # a packed pretrain run (docs/*/pre.tgz): unpacked for the process
     if not args.out:
       raise ValueError(f"--run {run} is an archive: pass --out, the folder for the video")

@@ -485,6 +485,7 @@ def _bad_cases():
                                     "{existing}/keep.txt/figs"]),
       ("render-out-under-a-file", ["render", "--run", "{llp}", "--out",
                                    "{existing}/keep.txt/video"]),
+      ("render-run-empty", ["render", "--run", ""]),
       ("cpu-preset", ["pretrain", "--steps", "1"]),   # no --preset: the CPU preset, then invalid
       ("pretrain-actor-anchor", ["pretrain", *POINT, "--actor-anchor", "2.5"]),
       ("transfer-anchor-mixture", [*transfer_x, "--method", "mixture", "--actor-anchor", "1"]),
@@ -506,6 +507,7 @@ EXPECTED_IN_MESSAGE = {
     "transfer-llp-corrupt": "cannot be read",
     "seeds-1e20": "--seeds 100000000000000000000 is more than one program can hold (at most 65536",
     "transfer-seeds-1e20": "--seeds 100000000000000000000 is more than one program can hold",
+    "render-run-empty": "--run is empty: name a pretrain or transfer run directory (make render",
     "transfer-method-twice": "--method 'hlp,finetune,hlp' names hlp twice",
     "transfer-dir-twice": "--dir '-x,+y,180' names -x twice",
     "transfer-llp-a-file": "notes.txt is a file: pass a pretrain run directory or an archive",
