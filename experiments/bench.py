@@ -513,6 +513,42 @@ def brax_budget(params: dict, steps) -> dict:
   return dict(params, num_timesteps=int(steps), num_evals=evals)
 
 
+def positive_counts(text: str, option: str) -> list[int]:
+  """``--env-sizes`` / ``--seed-counts``: a comma list of positive integers, else a one-line exit."""
+  try:
+    counts = [int(s) for s in text.split(",")]
+  except ValueError:
+    counts = []
+  if not counts or min(counts) <= 0:
+    raise SystemExit(f"bench.py: {option} wants a comma list of positive integers, got {text!r}")
+  return counts
+
+
+def check_args(args) -> None:
+  """The options a run would trip over only later (a traceback after minutes, or a run that can
+  never end well), refused before anything runs: one line, exit 1."""
+  from hyperjax.config import PRESETS
+  positive_counts(args.env_sizes, "--env-sizes")
+  positive_counts(args.seed_counts, "--seed-counts")
+  if not math.isfinite(args.threshold):
+    raise SystemExit(f"bench.py: --threshold wants a finite return, got {args.threshold}")
+  if not (math.isfinite(args.time_cap) and args.time_cap > 0):
+    raise SystemExit(f"bench.py: --time-cap wants a positive number of seconds, got "
+                     f"{args.time_cap}")
+  if args.env_steps <= 0:
+    raise SystemExit(f"bench.py: --env-steps wants a positive integer, got {args.env_steps}")
+  if args.preset not in PRESETS:
+    raise SystemExit(f"bench.py: --preset wants one of {', '.join(PRESETS)}, got {args.preset!r}")
+
+
+def _make_out(path: str) -> None:
+  from hyperjax.runio import make_dirs
+  try:
+    make_dirs(path, "output folder")
+  except ValueError as e:
+    raise SystemExit(f"bench.py: {e}") from None
+
+
 def main(argv=None):
   p = argparse.ArgumentParser(description="hyperjax benchmarks")
   p.add_argument("--out", default=os.path.join("runs", "bench"))
@@ -556,7 +592,7 @@ def main(argv=None):
       results["info"]["device"]
     except (OSError, ValueError, KeyError, TypeError) as e:
       raise SystemExit(f"bench.py: --from-json {args.from_json} is not a bench.json: {e}")
-    os.makedirs(args.out, exist_ok=True)
+    _make_out(args.out)
     table = write_markdown(results, os.path.join(args.out, "bench.md"))
     if any(r["curve"] for r in _trainer_rows(results)):
       write_figure(results, os.path.join(args.out, "bench.png"))
@@ -567,9 +603,10 @@ def main(argv=None):
   caps = parse_caps(args.brax_caps, float(args.time_cap))   # bad caps fail before anything runs
   budgets = parse_caps(args.brax_steps, None, "--brax-steps", "STEPS", int)
   parts = parse_parts(args.parts)
+  check_args(args)
   from hyperjax.cli import use_default_xla_flags
   use_default_xla_flags()   # the CLI's compiler flags, for every trainer here (before JAX starts)
-  os.makedirs(args.out, exist_ok=True)
+  _make_out(args.out)
   log = lambda s: (print(s), sys.stdout.flush())
   info = dict(date=datetime.date.today().isoformat(), jax=jax.__version__,
               device=jax.devices()[0].device_kind, backend=jax.default_backend(),
@@ -586,7 +623,7 @@ def main(argv=None):
       write_figure(results, os.path.join(args.out, "bench.png"))
 
   if "env" in parts:
-    sizes = [8] if args.tiny else [int(s) for s in args.env_sizes.split(",")]
+    sizes = [8] if args.tiny else positive_counts(args.env_sizes, "--env-sizes")
     results["env"] = bench_envs(sizes, 5 if args.tiny else args.env_steps, log)
     save()
   env_name, preset = ("point", "smoke") if args.tiny else ("ant", args.preset)
@@ -610,7 +647,7 @@ def main(argv=None):
       results["seeds"] = rows
       save()
     bench_seed_scaling(
-        preset, [1, 2] if args.tiny else [int(c) for c in args.seed_counts.split(",")], log,
+        preset, [1, 2] if args.tiny else positive_counts(args.seed_counts, "--seed-counts"), log,
         env_name, on_rows=save_seed_rows)
   save()
   table = write_markdown(results, os.path.join(args.out, "bench.md"))

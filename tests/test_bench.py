@@ -274,6 +274,31 @@ def test_bench_parts_expand_brax_and_reject_unknown_ones(tmp_path):
   assert not (tmp_path / "b").exists()
 
 
+@pytest.mark.parametrize("argv, message", [
+    (["--env-sizes", "256,abc"], "--env-sizes wants a comma list of positive integers, got "
+                                 "'256,abc'"),
+    (["--seed-counts", "0,1"], "--seed-counts wants a comma list of positive integers, got '0,1'"),
+    (["--seed-counts", ""], "--seed-counts wants a comma list of positive integers, got ''"),
+    (["--time-cap", "-1"], "--time-cap wants a positive number of seconds, got -1.0"),
+    (["--time-cap", "inf"], "--time-cap wants a positive number of seconds, got inf"),
+    (["--threshold", "nan"], "--threshold wants a finite return, got nan"),
+    (["--env-steps", "0"], "--env-steps wants a positive integer, got 0"),
+    (["--preset", "nope"], "--preset wants one of smoke, cpu, paper, fast, got 'nope'"),
+    (["--out", "{file}/b"], "cannot create output folder {file}/b: Not a directory"),
+])
+def test_bench_options_that_would_fail_later_are_one_line_errors_first(argv, message, tmp_path):
+  """Refused before anything runs or is written (they were a traceback minutes in, or a run that
+  could never reach its threshold or end); --tiny does not use the sizes, and still checks them."""
+  bench = _experiment_module("bench")
+  (tmp_path / "file").write_text("")
+  argv = [a.replace("{file}", str(tmp_path / "file")) for a in argv]
+  with pytest.raises(SystemExit) as e:
+    bench.main(["--tiny", "--parts", "train", "--benchmarks-md", "off", *argv]
+               + ([] if "--out" in argv else ["--out", str(tmp_path / "b")]))
+  assert str(e.value) == "bench.py: " + message.replace("{file}", str(tmp_path / "file"))
+  assert sorted(os.listdir(tmp_path)) == ["file"]
+
+
 def test_bench_bad_brax_caps_is_a_one_line_error(tmp_path):
   proc = _run("bench.py", "--tiny", "--parts", "brax", "--brax-caps", "td3:5",
               "--out", str(tmp_path / "b"), timeout=120)
