@@ -514,7 +514,7 @@ def brax_budget(params: dict, steps) -> dict:
 
 
 def positive_counts(text: str, option: str) -> list[int]:
-  """``--env-sizes`` / ``--seed-counts``: a comma list of positive integers, else a one-line exit."""
+  """``--env-sizes``, ``--seed-counts``: a comma list of positive integers, else a one-line exit."""
   try:
     counts = [int(s) for s in text.split(",")]
   except ValueError:
