@@ -195,7 +195,10 @@ def build_parser() -> argparse.ArgumentParser:
 
   f = sub.add_parser("figures", help="Figure 2, Figure 3 and the results table from runs",
                      description="Figure 2 (pretraining), Figure 3 (transfer) and results table.")
-  f.add_argument("--runs", nargs="*", default=None, help="run directories (default: all under runs/)")
+  f.add_argument("--runs", nargs="*", default=None,
+                 help="run directories, folders of runs, or .tgz, .tar.gz or .tar archives of "
+                 "runs such as the GPU sessions' committed docs/gpu-*/*.tgz (default: all under "
+                 "runs/)")
   f.add_argument("--out", default=os.path.join("runs", "figures"), help="output folder (default: runs/figures)")
 
   r = sub.add_parser("render", help="video and top-down trajectory of one episode of a trained policy")

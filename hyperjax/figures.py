@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hyperjax.runio import make_dirs, read_config, read_metrics
+from hyperjax.runio import is_archive, make_dirs, read_config, read_metrics, unpack_archive
 
 THRESHOLD = 6000.0            # the Ant source task counts as solved at this eval return
 NAMED_DIRECTIONS = ("+x", "-x", "+y", "-y")
@@ -98,10 +98,16 @@ def discover_runs(root: str = "runs") -> list[str]:
 
 
 def _expand(runs: list[str]) -> list[str]:
-  """Run directories given directly, or found below a folder that is not itself a run."""
+  """Run directories given directly, or found below a folder that is not itself a run or in an
+  archive of runs (``.tgz``, ``.tar.gz``, ``.tar``: the GPU sessions' committed raw files)."""
   out = []
   for path in runs:
-    if is_run_dir(path):
+    if is_archive(path):
+      found = discover_runs(unpack_archive(path, "--runs"))
+      if not found:
+        raise ValueError(f"--runs {path} holds no run directory (config.json + metrics.csv)")
+      out.extend(found)
+    elif is_run_dir(path):
       out.append(path)
     elif os.path.isdir(path):
       out.extend(discover_runs(path))

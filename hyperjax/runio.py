@@ -121,16 +121,20 @@ def is_archive(path: str) -> bool:
   return os.path.isfile(path) and path.lower().endswith(ARCHIVE_SUFFIXES)
 
 
-def unpack_llp_archive(archive: str, option: str = "--llp") -> str:
-  """Unpacks ``archive`` into a fresh temporary folder and returns the one pretrain run in it (a
-  folder with config.json and llp/); ``adopt_llp`` moves it into the transfer's run directory.
-  The folder is removed when the process exits if it was not adopted. A one-line ValueError for
-  an archive that cannot be read, holds a member that would land outside the folder (an absolute
-  path, '..', a link) or holds no run or several; ``option`` names the option that gave it."""
+def unpack_archive(archive: str, option: str) -> str:
+  """Unpacks ``archive`` into a fresh temporary folder, removed when the process exits, and
+  returns the folder holding its contents (named after the archive, so that the runs inside keep
+  a telling path). A one-line ValueError, naming ``option``, for an archive that cannot be read
+  or holds a member that would land outside the folder (an absolute path, '..', a link)."""
   import atexit
   import shutil
   import tarfile
   import tempfile
+  name = os.path.basename(archive)
+  for suffix in ARCHIVE_SUFFIXES:
+    if name.lower().endswith(suffix):
+      name = name[:-len(suffix)] or "archive"
+      break
   try:
     with tarfile.open(archive) as tar:
       members = tar.getmembers()
@@ -139,16 +143,25 @@ def unpack_llp_archive(archive: str, option: str = "--llp") -> str:
         if m.name.startswith(("/", "\\")) or ".." in parts or not (m.isfile() or m.isdir()):
           raise ValueError(f"{option} {archive}: refusing to unpack {m.name!r} (an absolute path, "
                            "'..', a link or a device would land outside the run)")
-      tmp = tempfile.mkdtemp(prefix="hyperjax-llp-")
+      tmp = tempfile.mkdtemp(prefix="hyperjax-archive-")
       atexit.register(shutil.rmtree, tmp, True)
+      folder = os.path.join(tmp, name)
       extra = {"filter": "data"} if hasattr(tarfile, "data_filter") else {}
-      tar.extractall(tmp, members=members, **extra)
+      tar.extractall(folder, members=members, **extra)
   except (tarfile.TarError, EOFError, OSError) as e:   # EOFError: a truncated gzip stream
     why = (str(e).splitlines() or [""])[0].rstrip(":") or type(e).__name__   # tarfile's is long
     raise ValueError(f"{option} {archive} cannot be read as a tar archive: {why}") from None
-  runs = sorted(d for d, dirs, files in os.walk(tmp) if "config.json" in files and "llp" in dirs)
+  return folder
+
+
+def unpack_llp_archive(archive: str, option: str = "--llp") -> str:
+  """The one pretrain run (a folder with config.json and llp/) in ``archive``, unpacked by
+  ``unpack_archive``; ``adopt_llp`` moves it into the transfer's run directory. A one-line
+  ValueError where ``unpack_archive`` gives one, or for an archive of no run or of several."""
+  folder = unpack_archive(archive, option)
+  runs = sorted(d for d, dirs, files in os.walk(folder) if "config.json" in files and "llp" in dirs)
   if len(runs) != 1:
-    found = ", ".join(os.path.relpath(r, tmp) for r in runs)
+    found = ", ".join(os.path.relpath(r, folder) for r in runs)
     raise ValueError(f"{option} {archive} holds {len(runs) or 'no'} pretrain run"
                      f"{'s' if len(runs) > 1 else ''} (a folder with config.json and llp/)"
                      + (f": {found}; unpack it and pass one" if runs else ""))

@@ -208,6 +208,30 @@ def test_short_names_tell_runs_apart():
   assert figures._split_label("hlp") == ("", "hlp")
 
 
+def test_archives_of_runs_give_the_figures_and_table_of_their_folders(runs_root, tmp_path):
+  """`--runs A.tgz B.tar` (the GPU sessions' committed raw files): the same results.md and
+  figures as the unpacked folders give; an archive of no run is a one-line error."""
+  import tarfile
+  with tarfile.open(tmp_path / "pre.tgz", "w:gz") as tar:
+    tar.add(runs_root / "pretrain-a", arcname="runs/pretrain-a")
+  with tarfile.open(tmp_path / "tr.tar", "w") as tar:
+    tar.add(runs_root / "transfer-a", arcname="runs/transfer-a")
+  folders = figures.make_figures([str(runs_root / "pretrain-a"), str(runs_root / "transfer-a")],
+                                 str(tmp_path / "from-folders"))
+  packed = figures.make_figures([str(tmp_path / "pre.tgz"), str(tmp_path / "tr.tar")],
+                                str(tmp_path / "from-archives"))
+  for a, b in zip(folders, packed):
+    assert os.path.basename(a) == os.path.basename(b)
+    with open(a, "rb") as fa, open(b, "rb") as fb:
+      assert fa.read() == fb.read(), os.path.basename(a)
+  with tarfile.open(tmp_path / "none.tgz", "w:gz") as tar:
+    tar.add(runs_root / "transfer-a" / "config.json", arcname="notes/config.json")
+  with pytest.raises(ValueError, match=r"^--runs .*none.tgz holds no run directory "
+                     r"\(config.json \+ metrics.csv\)$"):
+    figures.make_figures([str(tmp_path / "none.tgz")], str(tmp_path / "none"))
+  assert not (tmp_path / "none").exists()
+
+
 def test_legend_counts_seeds_in_the_singular_and_the_plural():
   """Figure 3's legend: seeds per direction, one count or a range where directions differ."""
   assert figures._n_label([1, 1]) == "n=1 seed"
