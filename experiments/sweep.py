@@ -70,10 +70,8 @@ def parse_grid(items):
   return grid
 
 
-class _Parser(argparse.ArgumentParser):
-  def error(self, message):   # one line, exit 2, no usage dump (as the CLI's)
-    sys.stderr.write(f"sweep: error: {message}\n")
-    raise SystemExit(2)
+class _Parser(cli._Parser):   # the CLI's one-line argparse errors, as "sweep: error: ..."
+  NAME = "sweep"
 
 
 def main(argv=None):

@@ -26,8 +26,10 @@ class UsageError(ValueError):
 
 
 class _Parser(argparse.ArgumentParser):
+  NAME = "hyperjax"   # the error line's prefix (experiments/sweep.py's parser says "sweep")
+
   def error(self, message):  # one line, exit 2, no usage dump
-    sys.stderr.write(f"hyperjax: error: {message}\n")
+    sys.stderr.write(f"{self.NAME}: error: {message}\n")
     raise SystemExit(2)
 
 
