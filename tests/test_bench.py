@@ -917,3 +917,62 @@ def test_critic_gradients_rollouts_and_states_by_hand():
   row = cg.gain_row([1.0, -1.0, 2.0, 0.0], [2.0, -2.0, 4.0, 0.0])
   # standard errors: sd 1.29 (ddof 1) / 2 = 0.65, twice that for the rollouts
   assert row == "critics +0.50 +- 0.65 (0.50), rollouts +1.00 +- 1.29 (0.50), corr 1.00"
+
+
+_FAKE_PYTHON = """#!/usr/bin/env bash
+# A stand-in for python: answers gpu_call3.sh's config query, and for a transfer records its
+# arguments and writes its run directory as the trainer would (none for the variant named in
+# CUT, as a run the timeout stops before its first chunk's rows).
+if [ "$1" = -c ]; then echo "--critic-dtype float32 --update-unroll 1"; exit; fi
+echo "$*" >> "$CALLS"
+out=$(echo "$*" | sed 's/.*--out \\([^ ]*\\).*/\\1/')
+case "$out" in *"$CUT") echo "[hlp] chunk 1/4"; exit 124 ;; esac
+mkdir -p "$out" && echo "{}" > "$out/config.json" && echo "method" > "$out/metrics.csv"
+echo "[transfer] done"
+"""
+
+
+def _gpu_call3(tmp_path, **env_vars):
+  """experiments/gpu_call3.sh with the fake python above and an LLP run already in runs/pre."""
+  (tmp_path / "bin").mkdir()
+  fake = tmp_path / "bin" / "python"
+  fake.write_text(_FAKE_PYTHON)
+  fake.chmod(0o755)
+  (tmp_path / "runs" / "pre" / "llp").mkdir(parents=True)
+  (tmp_path / "runs" / "pre" / "config.json").write_text('{"config": {}}')
+  env = dict(os.environ, OUT=str(tmp_path / "out"), CALLS=str(tmp_path / "calls"), CUT="none",
+             PATH=str(tmp_path / "bin") + os.pathsep + os.environ.get("PATH", ""))
+  env.update(env_vars)
+  return subprocess.run(["bash", os.path.join(REPO, "experiments", "gpu_call3.sh")],
+                        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=60)
+
+
+def test_gpu_call3_runs_the_variants_asked_for_with_their_options(tmp_path):
+  """VARIANTS picks the variants and their order; each gets its own options and run directory;
+  the tarball holds the runs that wrote rows, a run cut off before any has only its log."""
+  proc = _gpu_call3(tmp_path, VARIANTS="depth3,lora,mixture", CUT="var-lora")
+  assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+  calls = (tmp_path / "calls").read_text().splitlines()
+  assert len(calls) == 3
+  for call, (out, opts) in zip(calls, [("depth3", "--method hlp --levels 3"),
+                                       ("lora", "--method hlp --modulation lora"),
+                                       ("mixture", "--method mixture")]):
+    assert call.startswith(f"-m hyperjax transfer --dir all {opts} --llp runs/pre --preset fast")
+    assert f"--out runs/var-{out} " in call and "--steps 512000" in call
+  log = (tmp_path / "out" / "variants.log").read_text()
+  assert [line.split(":")[0] for line in log.splitlines() if line.startswith("variant ")] == [
+      "variant depth3", "variant lora", "variant mixture"]
+  assert "[hlp] chunk 1/4" in (tmp_path / "out" / "var-lora.log").read_text()
+  listed = subprocess.run(["tar", "tzf", str(tmp_path / "out" / "variants.tgz")],
+                          capture_output=True, text=True, check=True).stdout.split()
+  assert sorted(listed) == [f"runs/var-{n}/{f}" for n in ("depth3", "mixture")
+                            for f in ("config.json", "metrics.csv")]
+
+
+def test_gpu_call3_unknown_variant_is_a_one_line_error_before_anything_runs(tmp_path):
+  proc = _gpu_call3(tmp_path, VARIANTS="film,filn")
+  assert proc.returncode == 2
+  assert proc.stderr.strip().splitlines() == [
+      "gpu_call3.sh: unknown variant 'filn' in VARIANTS "
+      "(choose from film, lora, depth3, mixture, bias, full)"]
+  assert not (tmp_path / "calls").exists() and not (tmp_path / "out").exists()
