@@ -1,0 +1,81 @@
+"""The forty-third GPU session's rows (BENCHMARKS.md, "Forty-third GPU session"), from the raw
+files here: `python docs/gpu-2026-12-22-s43/seeds.py` prints
+- each transfer run of calls 1 and 2 (the paper's method, no anchor, 2.06M env steps): its eval
+  return at its start (16.4k env steps), at the first trained evaluation (144.4k), at 1.04M and
+  at the last evaluation (2.06M), its lowest trained one, and the final task velocity; per
+  method, the mean of the 20 runs at those points;
+- the same runs' means at 1.04M next to the thirty-sixth session's runs of 1.04M (the same LLP,
+  seeds, preset and options, one program for both methods);
+- each pretraining run's compile time, its best and its final evaluation, and where it stopped;
+- each hierarchy variant of call 4 (2 seeds x 4 directions each), its mean eval return at every
+  evaluation it reached, next to call 1's HLP runs of the same seeds at the same env steps."""
+import collections
+import importlib.util
+import os
+import re
+import statistics
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+# The transfer rows are printed as in the forty-first session's seeds.py (the same columns).
+_spec = importlib.util.spec_from_file_location(
+    "s41_seeds", os.path.join(HERE, os.pardir, "gpu-2026-12-22-s41", "seeds.py"))
+s41 = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(s41)
+S36 = os.path.join(HERE, os.pardir, "gpu-2026-12-21-s36")
+
+
+def returns(here, tgz):
+  """{(method, direction, seed): {env_steps: eval_return}} of a run's metrics."""
+  runs = collections.defaultdict(dict)
+  for r in s41.metrics(here, tgz):
+    if r["eval_return"]:
+      runs[(r["method"], r["direction"], int(r["seed"]))][int(r["env_steps"])] = float(
+          r["eval_return"])
+  return runs
+
+
+def by_method(runs, steps):
+  means = collections.defaultdict(list)
+  for (method, _, _), rs in runs.items():
+    means[method].append(rs[steps])
+  return {m: statistics.mean(v) for m, v in sorted(means.items())}
+
+
+s41.transfer_rows(HERE, ["call1-tr-goal-hlp.tgz", "call2-tr-goal-finetune.tgz"])
+
+at = s41.POINTS["1.04M"]
+now = {**returns(HERE, "call1-tr-goal-hlp.tgz"), **returns(HERE, "call2-tr-goal-finetune.tgz")}
+then = returns(S36, "call3-tr-goal.tgz")
+for method in ("hlp", "finetune"):
+  for direction in ("+x", "-x", "+y", "-y", "all"):
+    def mean(runs):
+      return statistics.mean(rs[at] for (m, d, _), rs in runs.items()
+                             if m == method and direction in (d, "all"))
+    print(f"at 1.04M {method:8s} {direction:3s}: this run {mean(now):7,.0f}, "
+          f"the thirty-sixth session's {mean(then):7,.0f}")
+print()
+
+for seed in (7, 8):
+  log = open(os.path.join(HERE, f"call3-pre-seed{seed}.log")).read()
+  compiled = re.search(r"programs compiled in ([\d.]+)s", log).group(1)
+  evals = [(float(v), at) for at, v in re.findall(r"eval return \(at ([\d.]+[kM])\) ([\d.]+)", log)]
+  final = re.search(r"done in ([\d.]+)s: final eval return ([\d.]+)", log)
+  stop = re.search(r"after chunk (\d+): stopping at ([\d.]+M)", log)
+  best = max(evals)
+  print(f"pretrain seed {seed}: compile {compiled} s; "
+        + ("6,000 reached" if max(best[0], float(final.group(2))) >= 6000 else "no 6,000")
+        + f"; best chunk evaluation {best[0]:,.1f} (at {best[1]}); time limit after chunk "
+        + f"{stop.group(1)} ({stop.group(2)}); final eval return {float(final.group(2)):,.1f}"
+        + f", done in {final.group(1)} s")
+print()
+
+hlp = returns(HERE, "call1-tr-goal-hlp.tgz")
+for name in ("film", "depth3", "mixture"):
+  runs = returns(HERE, f"call4-var-{name}.tgz")
+  seeds = sorted({s for (_, _, s) in runs})
+  points = sorted(set.intersection(*(set(rs) for rs in runs.values())))
+  base = {k: rs for k, rs in hlp.items() if k[2] in seeds}
+  cells = [f"{s / 1000:.1f}k {by_method(runs, s).popitem()[1]:7,.0f} / {by_method(base, s)['hlp']:7,.0f}"
+           for s in points]
+  print(f"variant {name:7s} ({len(runs)} runs, seeds {seeds}; variant / call 1's hlp): "
+        + "  ".join(cells))
