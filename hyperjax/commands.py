@@ -170,7 +170,7 @@ def parse_dirs(text: str) -> list[str]:
     parse_direction(d)   # ValueError names the valid forms
   labels = [direction_label(d) for d in dirs]
   _refuse_repeats("--dir", text, labels)   # "180" is "-x": the same runs twice
-  # 400 and 40 (or -90 and 270) are one task under two labels: the same runs twice too.
+  # 400 and 40 (or -330 and 30) are one task under two labels: the same runs twice too.
   seen = {}
   for label, d in zip(labels, dirs):
     key = round(parse_direction(d) % 360.0, 9) % 360.0
