@@ -6,6 +6,10 @@ says how many parameters it needs, what the HLP head's *bias* starts at, and how
 
 - ``hadamard`` (the paper): ``h_out = act(x W + b) * theta``; identity at ``theta = 1``.
 - ``film``: ``h_out = act(x W + b) * (1 + gamma) + beta``; identity at ``gamma = beta = 0``.
+- ``film-pre``: FiLM where Perez et al. (2018) put it, between the normalisation and the
+  nonlinearity: ``h_out = relu(LN(x W + b) * (1 + gamma) + beta)``; identity at
+  ``gamma = beta = 0``. Unlike ``film`` its output stays in the ReLU's range, so the next frozen
+  layer never sees the negative inputs that ``film``'s shift can give it.
 - ``bias``: ``h_out = act(x W + b + beta)``; identity at ``beta = 0``.
 - ``lora``: ``h_out = act(x (W + A B) + b)``, rank-r ``A (in, r)``, ``B (r, out)``; identity at
   ``B = 0`` (``A`` starts random so that the gradient w.r.t. ``B`` is non-zero).
@@ -25,7 +29,7 @@ from typing import Callable
 import jax
 import jax.numpy as jnp
 
-MODULATIONS = ("hadamard", "film", "bias", "lora", "full")
+MODULATIONS = ("hadamard", "film", "film-pre", "bias", "lora", "full")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -34,7 +38,9 @@ class Modulation:
   name: str
   size_fn: Callable[[int, int], int]
   offset: float
-  layer_fn: Callable  # (x, kernel, bias, act, theta, fan_in, fan_out) -> h_out
+  # (x, kernel, bias, act, theta, fan_in, fan_out) -> h_out; act is the layer's relu(LN(.)), with
+  # act.norm and act.nonlinearity its two parts (networks._activation).
+  layer_fn: Callable
   head_bias_init_fn: Callable | None = None  # (key, fan_in, fan_out) -> (size,)
 
   def size(self, fan_in: int, fan_out: int) -> int:
@@ -56,6 +62,11 @@ def _hadamard(x, kernel, bias, act, theta, fan_in, fan_out):
 def _film(x, kernel, bias, act, theta, fan_in, fan_out):
   gamma, beta = theta[..., :fan_out], theta[..., fan_out:]
   return act(x @ kernel + bias) * (1.0 + gamma) + beta
+
+
+def _film_pre(x, kernel, bias, act, theta, fan_in, fan_out):
+  gamma, beta = theta[..., :fan_out], theta[..., fan_out:]
+  return act.nonlinearity(act.norm(x @ kernel + bias) * (1.0 + gamma) + beta)
 
 
 def _bias(x, kernel, bias, act, theta, fan_in, fan_out):
@@ -90,6 +101,8 @@ def get_modulation(name: str, lora_rank: int = 4) -> Modulation:
     return Modulation("hadamard", lambda i, o: o, 1.0, _hadamard)
   if name == "film":
     return Modulation("film", lambda i, o: 2 * o, 0.0, _film)
+  if name == "film-pre":
+    return Modulation("film-pre", lambda i, o: 2 * o, 0.0, _film_pre)
   if name == "bias":
     return Modulation("bias", lambda i, o: o, 0.0, _bias)
   if name == "lora":

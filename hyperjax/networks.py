@@ -59,10 +59,17 @@ def dense(layer: Params, x: jax.Array, dtype=jnp.float32) -> jax.Array:
 
 
 def _activation(layer: Params):
-  def act(z):
+  """The layer's ``relu(LN(z))`` (``relu(z)`` without layer norm); its ``norm`` attribute is the
+  part before the nonlinearity, for modulations that act there (``film-pre``)."""
+  def norm(z):
     if "ln_scale" in layer:
       z = layer_norm(z, layer["ln_scale"], layer["ln_bias"])
-    return jax.nn.relu(z)
+    return z
+
+  def act(z):
+    return jax.nn.relu(norm(z))
+  act.norm = norm
+  act.nonlinearity = jax.nn.relu
   return act
 
 

@@ -316,7 +316,7 @@ def test_mixture_width_2_learns_the_reversed_heading(point_transfer):
   assert float(jnp.abs(state.learner.policy["mix"]["kernel"]).sum()) > 0   # weights depend on s
 
 
-@pytest.mark.parametrize("modulation", ["film", "bias", "lora", "full"])
+@pytest.mark.parametrize("modulation", ["film", "film-pre", "bias", "lora", "full"])
 def test_modulation_variant_learns_the_reversed_heading(point_transfer, modulation):
   """The paper's Hadamard HLP is tested in test_transfer.py; every other variant, the same way."""
   llp_cfg, zs_return = point_transfer["llp_cfg"], point_transfer["zs_return"][0]

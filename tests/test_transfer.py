@@ -48,6 +48,29 @@ def test_identity_start(modulation, layer_norm):
   np.testing.assert_array_equal(hlp_action, llp_action)
 
 
+def test_film_pre_acts_between_layer_norm_and_relu_and_film_after_relu():
+  """One layer by hand: z = x W + b = (2, -1, 0.5, -2), LN(z) with unit scale and zero bias,
+  then gamma = (1, 0, -0.5, 0) and beta = (0, 1, 0, -0.5). film-pre: relu(LN(z) (1 + gamma) +
+  beta); film: relu(LN(z)) (1 + gamma) + beta, whose shift gives the next layer a negative input."""
+  from hyperjax.modulation import get_modulation
+  x = jnp.array([[1.0, 0.0]])
+  kernel = jnp.array([[2.0, -1.0, 0.5, -2.0], [0.0, 0.0, 0.0, 0.0]])
+  layer = {"kernel": kernel, "bias": jnp.zeros(4), "ln_scale": jnp.ones(4), "ln_bias": jnp.zeros(4)}
+  act = networks._activation(layer)   # pylint: disable=protected-access
+  theta = jnp.array([[1.0, 0.0, -0.5, 0.0, 0.0, 1.0, 0.0, -0.5]])
+  z = np.array([2.0, -1.0, 0.5, -2.0])
+  ln = (z - z.mean()) / np.sqrt(z.var() + 1e-5)   # mean -0.125, var 2.296875
+  pre = np.maximum(ln * np.array([2.0, 1.0, 0.5, 1.0]) + np.array([0.0, 1.0, 0.0, -0.5]), 0.0)
+  post = np.maximum(ln, 0.0) * np.array([2.0, 1.0, 0.5, 1.0]) + np.array([0.0, 1.0, 0.0, -0.5])
+  got_pre = get_modulation("film-pre")(x, kernel, layer["bias"], act, theta, 2, 4)
+  got_post = get_modulation("film")(x, kernel, layer["bias"], act, theta, 2, 4)
+  np.testing.assert_allclose(got_pre[0], pre, rtol=1e-5)
+  np.testing.assert_allclose(got_post[0], post, rtol=1e-5)
+  assert got_pre.min() >= 0.0 and got_post[0, 3] == pytest.approx(-0.5)
+  # ln = (1.4021, -0.5773, 0.4124, -1.2372): film-pre's second unit is relu(-0.5773 + 1).
+  assert got_pre[0, 1] == pytest.approx(1.0 - 0.5773, abs=1e-4)
+
+
 def test_modulating_one_layer_only():
   cfg, llp_cfg = _cfgs("film", modulate_layers=(1,))
   frozen = _random_llp(jax.random.PRNGKey(0))
