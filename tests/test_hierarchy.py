@@ -54,7 +54,7 @@ def _perturb(tree, key, scale=0.3):
 # Identity start ----------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("levels,modulation,hidden", [
-    (3, "hadamard", None), (4, "hadamard", [(8,), (6, 5), (7,)])])
+    (3, "hadamard", None), (4, "hadamard", [(8,), (6, 5), (7,)]), (3, "film-pre", None)])
 def test_cascade_identity_start(levels, modulation, hidden):
   cfg, llp_cfg = _cfgs(modulation)
   frozen = _random_llp(jax.random.PRNGKey(0))
