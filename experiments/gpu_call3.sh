@@ -1,15 +1,15 @@
 #!/usr/bin/env bash
-# GPU call 3: the hierarchy variants beyond the paper (modulations film, lora, bias, full; depth 3;
-# a mixture over the two LLP seeds) on the four directions x SEEDS seeds, each as one program,
+# GPU call 3: the hierarchy variants beyond the paper (modulations film, lora, bias, full,
+# film-pre; depth 3; a mixture over the two LLP seeds) on the four directions x SEEDS seeds, each as one program,
 # at STEPS env steps per run; metrics come back as one tarball, and each variant's log.
-#   VARIANTS=lora,bias,depth3: only these, in this order (default all six: film, lora, depth3,
-#   mixture, bias, full); VAR_TIMEOUT=150: each variant's command's limit in s (a run cut off
+#   VARIANTS=lora,bias,depth3: only these, in this order (default all seven: film, lora, depth3,
+#   mixture, bias, full, film-pre); VAR_TIMEOUT=150: each variant's command's limit in s (a run cut off
 #   keeps the metrics rows of its chunks so far); LLP_TGZ: the pretrain run's tarball to use
 #   when runs/pre holds none (default gpu-carry/pre.tgz; the thirty-sixth session's LLP, which
 #   passed 6,000: docs/gpu-2026-12-21-s36/pre.tgz).
 set -u
 export PYTHONWARNINGS=ignore PYTHONUNBUFFERED=1
-ALL="film lora depth3 mixture bias full"
+ALL="film lora depth3 mixture bias full film-pre"
 VARIANTS=${VARIANTS:-${ALL// /,}}
 for name in ${VARIANTS//,/ }; do
   case " $ALL " in *" $name "*) ;; *)
@@ -26,7 +26,7 @@ date -u +%FT%TZ
 names=()
 for name in ${VARIANTS//,/ }; do
   case "$name" in
-    film|lora|bias|full) opts="--method hlp --modulation $name" ;;
+    film|film-pre|lora|bias|full) opts="--method hlp --modulation $name" ;;
     depth3) opts="--method hlp --levels 3" ;;
     mixture) opts="--method mixture" ;;
   esac

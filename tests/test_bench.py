@@ -950,22 +950,23 @@ def _gpu_call3(tmp_path, **env_vars):
 def test_gpu_call3_runs_the_variants_asked_for_with_their_options(tmp_path):
   """VARIANTS picks the variants and their order; each gets its own options and run directory;
   the tarball holds the runs that wrote rows, a run cut off before any has only its log."""
-  proc = _gpu_call3(tmp_path, VARIANTS="depth3,lora,mixture", CUT="var-lora")
+  proc = _gpu_call3(tmp_path, VARIANTS="depth3,lora,mixture,film-pre", CUT="var-lora")
   assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
   calls = (tmp_path / "calls").read_text().splitlines()
-  assert len(calls) == 3
+  assert len(calls) == 4
   for call, (out, opts) in zip(calls, [("depth3", "--method hlp --levels 3"),
                                        ("lora", "--method hlp --modulation lora"),
-                                       ("mixture", "--method mixture")]):
+                                       ("mixture", "--method mixture"),
+                                       ("film-pre", "--method hlp --modulation film-pre")]):
     assert call.startswith(f"-m hyperjax transfer --dir all {opts} --llp runs/pre --preset fast")
     assert f"--out runs/var-{out} " in call and "--steps 512000" in call
   log = (tmp_path / "out" / "variants.log").read_text()
   assert [line.split(":")[0] for line in log.splitlines() if line.startswith("variant ")] == [
-      "variant depth3", "variant lora", "variant mixture"]
+      "variant depth3", "variant lora", "variant mixture", "variant film-pre"]
   assert "[hlp] chunk 1/4" in (tmp_path / "out" / "var-lora.log").read_text()
   listed = subprocess.run(["tar", "tzf", str(tmp_path / "out" / "variants.tgz")],
                           capture_output=True, text=True, check=True).stdout.split()
-  assert sorted(listed) == [f"runs/var-{n}/{f}" for n in ("depth3", "mixture")
+  assert sorted(listed) == [f"runs/var-{n}/{f}" for n in ("depth3", "film-pre", "mixture")
                             for f in ("config.json", "metrics.csv")]
 
 
@@ -974,5 +975,5 @@ def test_gpu_call3_unknown_variant_is_a_one_line_error_before_anything_runs(tmp_
   assert proc.returncode == 2
   assert proc.stderr.strip().splitlines() == [
       "gpu_call3.sh: unknown variant 'filn' in VARIANTS "
-      "(choose from film, lora, depth3, mixture, bias, full)"]
+      "(choose from film, lora, depth3, mixture, bias, full, film-pre)"]
   assert not (tmp_path / "calls").exists() and not (tmp_path / "out").exists()
