@@ -166,16 +166,16 @@ def parse_dirs(text: str) -> list[str]:
   if text.strip().lower() == "all":
     return list(DIRECTIONS)
   dirs = [d.strip() for d in text.split(",")]
-  for d in dirs:
-    parse_direction(d)   # ValueError names the valid forms
+  angles = [parse_direction(d) for d in dirs]   # ValueError names the valid forms
   labels = [direction_label(d) for d in dirs]
-  _refuse_repeats("--dir", text, labels)   # "180" is "-x": the same runs twice
-  # 400 and 40 (or -330 and 30) are one task under two labels: the same runs twice too.
+  # One direction named twice trains the same runs twice: "180" is "-x", and 400 is 40 under
+  # another label.
   seen = {}
-  for label, d in zip(labels, dirs):
-    key = round(parse_direction(d) % 360.0, 9) % 360.0
+  for label, angle in zip(labels, angles):
+    key = round(angle % 360.0, 9) % 360.0
     if key in seen:
-      raise UsageError(f"--dir {text!r} names one direction twice: {label} is {seen[key]}")
+      raise UsageError(f"--dir {text!r} names {label} twice" if seen[key] == label else
+                       f"--dir {text!r} names one direction twice: {label} is {seen[key]}")
     seen[key] = label
   return labels
 
