@@ -15,7 +15,8 @@ import numpy as np
 
 from hyperjax import checkpoint, runio
 from hyperjax.cli import DIRECTIONS, UsageError, _config_overrides, default_preset
-from hyperjax.config import METHODS, PAPER_METHODS, TRANSFER_OVERRIDES, Config, make_config
+from hyperjax.config import (ANCHORED_METHODS, METHODS, PAPER_METHODS, TRANSFER_OVERRIDES, Config,
+                             make_config)
 from hyperjax.envs import direction_label, make_env, parse_direction, task_label
 
 # The target env must give the LLP the observation it was trained on. Not task_set: transfer's
@@ -116,7 +117,7 @@ def run_groups(cfg, anchors=None) -> list[tuple[str, float]]:
   one group per weight of transfer's ``--actor-anchor`` list for a trained method (labelled
   ``METHOD-anchorW``, weight 0 plain ``METHOD``: the paper's loss), else one group."""
   label = method_label(cfg)
-  if not anchors or cfg.method == "zeroshot":
+  if not anchors or cfg.method not in ANCHORED_METHODS:
     return [(label, cfg.actor_anchor)]
   return [(f"{label}-anchor{w:g}" if w > 0 else label, float(w)) for w in anchors]
 
@@ -168,16 +169,28 @@ def parse_dirs(text: str) -> list[str]:
   dirs = [d.strip() for d in text.split(",")]
   angles = [parse_direction(d) for d in dirs]   # ValueError names the valid forms
   labels = [direction_label(d) for d in dirs]
-  # One direction named twice trains the same runs twice: "180" is "-x", and 400 is 40 under
-  # another label.
+  # One direction named twice trains the same runs twice: "180" is "-x", "400" is "40".
   seen = {}
-  for label, angle in zip(labels, angles):
+  for given, label, angle in zip(dirs, labels, angles):
     key = round(angle % 360.0, 9) % 360.0
     if key in seen:
-      raise UsageError(f"--dir {text!r} names {label} twice" if seen[key] == label else
-                       f"--dir {text!r} names one direction twice: {label} is {seen[key]}")
-    seen[key] = label
+      first, first_label = seen[key]
+      raise UsageError(f"--dir {text!r} names {label} twice" if given.lower() == first.lower()
+                       else f"--dir {text!r} names one direction twice: {given} is {first_label}")
+    seen[key] = given, label
   return labels
+
+
+def check_anchored(methods: list[str], anchors) -> list[str]:
+  """The methods that transfer's ``--actor-anchor`` weights leave plain (it keeps the action
+  near one frozen LLP's: hlp and finetune only); a one-line error if that is every method."""
+  if not anchors or max(anchors) <= 0:
+    return []
+  plain = [m for m in methods if m not in ANCHORED_METHODS]
+  if len(plain) == len(methods):
+    raise UsageError(f"--actor-anchor keeps the action near the frozen LLP's: it applies to the "
+                     f"methods {' and '.join(ANCHORED_METHODS)}, not {', '.join(plain)}")
+  return plain
 
 
 def parse_methods(text: str) -> list[str]:
@@ -234,11 +247,14 @@ def transfer(args) -> str:
     base = dict(TRANSFER_OVERRIDES.get(preset, {}), **inherited)
     base.update(overrides)
     anchors = getattr(args, "actor_anchors", None)
-    if anchors:   # the program has the anchor's loss if any weight is > 0; each run its weight
-      base["actor_anchor"] = max(anchors)
+    unanchored = check_anchored(methods, anchors)
     if args.steps is not None:
       base["steps"] = args.steps
-    cfgs = {m: make_config(preset, method=m, direction=dirs[0], **base) for m in methods}
+    # The program has the anchor's loss if any weight is > 0; each run its weight.
+    cfgs = {m: make_config(preset, method=m, direction=dirs[0], **base,
+                           **({"actor_anchor": max(anchors)} if anchors and m not in unanchored
+                              else {}))
+            for m in methods}
     cfg0 = cfgs[methods[0]]
     env = build_env(cfg0)
   check_llp_fits(llp_cfg, frozen_all, env.observation_size, env.action_size)
@@ -265,6 +281,10 @@ def transfer(args) -> str:
   print(f"[transfer] run directory {run_dir}: LLP {llp_dir}{unpacked}, directions "
         f"{', '.join(dirs)}, methods {', '.join(methods)}, {len(seeds)} seed(s) (preset {preset})"
         f"{weights}")
+  unanchored = check_anchored(methods, anchors)
+  if unanchored:
+    print(f"[transfer] --actor-anchor applies to {' and '.join(ANCHORED_METHODS)}: "
+          f"{', '.join(unanchored)} run{'s' if len(unanchored) == 1 else ''} without it")
   done_path = os.path.join(run_dir, "methods_done.json")
   done = json.load(open(done_path)) if resume and os.path.isfile(done_path) else {}
   pending = [m for m in methods if m not in done]

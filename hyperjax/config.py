@@ -18,6 +18,7 @@ from hyperjax.modulation import MODULATIONS
 
 METHODS = ("hlp", "finetune", "scratch", "zeroshot", "mixture")
 PAPER_METHODS = ("hlp", "finetune", "scratch", "zeroshot")   # what --method all runs
+ANCHORED_METHODS = ("hlp", "finetune")   # what actor_anchor applies to: one frozen LLP's action
 ENV_OVERLAPS = ("off", "delay", "stream")
 WARMUP_ACTIONS = ("uniform", "policy")
 # An eval episode may span at most this many chunks (the staggered groups of eval envs).
@@ -241,7 +242,7 @@ class Config:
       after = self.total_steps - self.warmup_iters * self.num_envs
       raise ValueError(f"critic_warmup_steps={self.critic_warmup_steps} leaves the actor no "
                        f"step to learn in: the run has {after} env steps after its warm-up")
-    if self.actor_anchor > 0 and self.method in ("scratch", "mixture"):
+    if self.actor_anchor > 0 and self.method not in ANCHORED_METHODS:
       raise ValueError(f"actor_anchor keeps the action near one frozen LLP's: it applies to "
                        f"the methods hlp and finetune, not {self.method}")
     if self.env_overlap not in ENV_OVERLAPS:

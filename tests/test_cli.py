@@ -329,21 +329,27 @@ def test_anchor_weights_train_in_one_program_and_weight_0_is_the_paper_method(
   transfer_run's plain hlp and finetune (the same LLP, seed and direction), row for row, to float
   rounding (a program of twice the batch reduces in another order, and RL grows that); the
   weight-1 runs are labelled apart and differ; params are saved per label, as render reads
-  them."""
+  them. zeroshot, listed with them, runs once without a weight, as in transfer_run."""
   from hyperjax import render
   out = tmp_path / "anchors"
-  proc = run_cli(["transfer", "--dir", "-x", "--method", "hlp,finetune", "--preset", "smoke",
-                  "--llp", workspace / "runs" / "p", "--actor-anchor", "0,1", "--out", out],
-                 cwd=tmp_path)
+  proc = run_cli(["transfer", "--dir", "-x", "--method", "hlp,finetune,zeroshot", "--preset",
+                  "smoke", "--llp", workspace / "runs" / "p", "--actor-anchor", "0,1", "--out",
+                  out], cwd=tmp_path)
   assert_ok(proc)
   assert "actor anchor weights 0, 1" in proc.stdout
   assert "[hlp] 2 run(s) in one program" in proc.stdout
+  assert "--actor-anchor applies to hlp and finetune: zeroshot runs without it" in proc.stdout
   meta = json.loads((out / "config.json").read_text())
   assert meta["anchors"] == [0.0, 1.0] and meta["configs"]["hlp"]["actor_anchor"] == 1.0
+  assert meta["configs"]["zeroshot"]["actor_anchor"] == 0.0
   key = lambda r: (r["method"], r["direction"], r["seed"], r["env_steps"])
-  plain = {key(r): r for r in read_rows(transfer_run)[1] if r["method"] != "zeroshot"}
+  before = {key(r): r for r in read_rows(transfer_run)[1]}
   rows = {key(r): r for r in read_rows(out)[1]}
-  assert {k[0] for k in rows} == {"hlp", "hlp-anchor1", "finetune", "finetune-anchor1"}
+  zeroshot = [k for k in rows if k[0] == "zeroshot"]
+  assert zeroshot == [k for k in before if k[0] == "zeroshot"]
+  assert [rows[k]["eval_return"] for k in zeroshot] == [before[k]["eval_return"] for k in zeroshot]
+  plain = {k: r for k, r in before.items() if k[0] != "zeroshot"}
+  assert {k[0] for k in rows} == {"hlp", "hlp-anchor1", "finetune", "finetune-anchor1", "zeroshot"}
   columns = ("eval_return", "eval_length", "critic_loss", "actor_loss", "q", "train_reward")
   values = lambda r: [float(r[c]) if r[c] else np.nan for c in columns]   # "": not measured yet
   for k, r in plain.items():
@@ -442,6 +448,7 @@ def _bad_cases():
       ("transfer-method-twice", [*transfer_x, "--method", "hlp,finetune,hlp"]),
       ("transfer-dir-twice", ["transfer", "--dir", "-x,+y,180", "--preset", "smoke", *llp]),
       ("transfer-angle-twice", ["transfer", "--dir", "40,+y,400", "--preset", "smoke", *llp]),
+      ("transfer-label-twice", ["transfer", "--dir", "40,+y,40", "--preset", "smoke", *llp]),
       ("unknown-option", ["pretrain", *POINT, "--no-such-option", "1"]),
       ("bad-int", ["pretrain", *POINT, "--num-envs", "many"]),
       ("no-command", []),
@@ -490,6 +497,8 @@ def _bad_cases():
       ("cpu-preset", ["pretrain", "--steps", "1"]),   # no --preset: the CPU preset, then invalid
       ("pretrain-actor-anchor", ["pretrain", *POINT, "--actor-anchor", "2.5"]),
       ("transfer-anchor-mixture", [*transfer_x, "--method", "mixture", "--actor-anchor", "1"]),
+      ("transfer-anchor-untrained", [*transfer_x, "--method", "scratch,zeroshot",
+                                     "--actor-anchor", "0,0.4"]),
       ("transfer-anchor-not-a-number", [*transfer_x, "--actor-anchor", "0.4,x"]),
       ("transfer-anchor-twice", [*transfer_x, "--actor-anchor", "1,0.4,1"]),
       ("transfer-anchor-same-label", [*transfer_x, "--actor-anchor", "0.1,0.1000001"]),
@@ -510,7 +519,8 @@ EXPECTED_IN_MESSAGE = {
     "transfer-seeds-1e20": "--seeds 100000000000000000000 is more than one program can hold",
     "render-run-empty": "--run is empty: name a pretrain or transfer run directory (make render",
     "transfer-method-twice": "--method 'hlp,finetune,hlp' names hlp twice",
-    "transfer-dir-twice": "--dir '-x,+y,180' names -x twice",
+    "transfer-dir-twice": "--dir '-x,+y,180' names one direction twice: 180 is -x",
+    "transfer-label-twice": "--dir '40,+y,40' names 40 twice",
     "transfer-angle-twice": "--dir '40,+y,400' names one direction twice: 400 is 40",
     "transfer-llp-a-file": "notes.txt is a file: pass a pretrain run directory or an archive",
     "transfer-llp-not-a-tar": "notes.tgz cannot be read as a tar archive",
@@ -536,6 +546,7 @@ EXPECTED_IN_MESSAGE = {
     "transfer-target-return-inf": "--target-return must be a finite number, got inf",
     "pretrain-actor-anchor": "pretraining has no LLP",
     "transfer-anchor-mixture": "hlp and finetune, not mixture",
+    "transfer-anchor-untrained": "applies to the methods hlp and finetune, not scratch, zeroshot",
     "transfer-critic-warmup-too-long": "leaves the actor no step to learn in",
     "transfer-anchor-not-a-number": "expected weights >= 0, comma-separated, got '0.4,x'",
     "transfer-anchor-twice": "anchor weight 1 is listed twice in '1,0.4,1'",

@@ -73,6 +73,10 @@ def test_direction_label():
   assert direction_label(-90) == "-y"
   assert direction_label(450) == "+y"
   assert direction_label("30") == "30"
+  # Whole turns dropped, sign kept: one direction, one label (figures group runs by it).
+  assert [direction_label(a) for a in ("400", "-400", -45, "720.1", "-720")] == \
+      ["40", "-40", "-45", "0.1", "+x"]
+  assert direction_label("40.0000001") == "40.0000001"   # not "40": that is another direction
 
 
 def test_task_velocity_hand_computed():

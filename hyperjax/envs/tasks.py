@@ -58,14 +58,16 @@ def parse_direction(direction: Direction) -> float | None:
 
 
 def direction_label(direction: Direction) -> str:
-  """A short name for a direction: 'any' for the source task, '+x' etc., or the angle."""
+  """A short name for a direction: 'any' for the source task, '+x' etc., or the angle less its
+  whole turns, sign kept ('400' -> '40', '-45' -> '-45'): one direction, one label."""
   angle = parse_direction(direction)
   if angle is None:
     return "any"
   for name, a in NAMED_DIRECTIONS.items():
     if math.isclose(angle % 360.0, a):
       return name
-  return f"{angle:g}"
+  # 12 digits: two angles a label cannot tell apart are one direction to parse_dirs (1e-9).
+  return f"{math.fmod(angle, 360.0):.12g}"
 
 
 def task_label(direction: Direction, task_set: str = "any") -> str:
