@@ -221,6 +221,7 @@ def transfer(args) -> str:
     run_dir, meta = _resume_meta(resume, "transfer")
     dirs, methods, seeds, preset = meta["directions"], meta["methods"], meta["seeds"], meta["preset"]
     anchors = meta.get("anchors")
+    unanchored = check_anchored(methods, anchors)
     llp_dir, archive = runio.find_llp(run_dir, meta["llp"]), None
     llp_cfg, frozen_all = checkpoint.load_llp(llp_dir)
     cfgs = {m: Config.from_dict(c) for m, c in meta["configs"].items()}
@@ -230,6 +231,8 @@ def transfer(args) -> str:
     check_seeds(args.seeds)
     dirs = parse_dirs(args.dirs)
     methods = parse_methods(args.method)
+    anchors = getattr(args, "actor_anchors", None)
+    unanchored = check_anchored(methods, anchors)   # before the LLP loads
     llp_dir = args.llp or newest_pretrain_run()
     archive = llp_dir if runio.is_archive(llp_dir) else None
     if archive:
@@ -246,8 +249,6 @@ def transfer(args) -> str:
       raise UsageError(f"{', '.join(clash)} must match the LLP's ({llp_dir}); drop the option")
     base = dict(TRANSFER_OVERRIDES.get(preset, {}), **inherited)
     base.update(overrides)
-    anchors = getattr(args, "actor_anchors", None)
-    unanchored = check_anchored(methods, anchors)
     if args.steps is not None:
       base["steps"] = args.steps
     # The program has the anchor's loss if any weight is > 0; each run its weight.
@@ -281,7 +282,6 @@ def transfer(args) -> str:
   print(f"[transfer] run directory {run_dir}: LLP {llp_dir}{unpacked}, directions "
         f"{', '.join(dirs)}, methods {', '.join(methods)}, {len(seeds)} seed(s) (preset {preset})"
         f"{weights}")
-  unanchored = check_anchored(methods, anchors)
   if unanchored:
     print(f"[transfer] --actor-anchor applies to {' and '.join(ANCHORED_METHODS)}: "
           f"{', '.join(unanchored)} run{'s' if len(unanchored) == 1 else ''} without it")

@@ -242,7 +242,9 @@ class Config:
       after = self.total_steps - self.warmup_iters * self.num_envs
       raise ValueError(f"critic_warmup_steps={self.critic_warmup_steps} leaves the actor no "
                        f"step to learn in: the run has {after} env steps after its warm-up")
-    if self.actor_anchor > 0 and self.method not in ANCHORED_METHODS:
+    # zeroshot trains nothing, so a weight there is ignored (transfer wrote one for it before
+    # 2026-12-23: those runs still load, for render and --resume).
+    if self.actor_anchor > 0 and self.method not in ANCHORED_METHODS + ("zeroshot",):
       raise ValueError(f"actor_anchor keeps the action near one frozen LLP's: it applies to "
                        f"the methods hlp and finetune, not {self.method}")
     if self.env_overlap not in ENV_OVERLAPS:

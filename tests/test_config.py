@@ -3,7 +3,7 @@ budget and plain twin-critic DDPG; the traced hyperparameters are what vmap swee
 
 import pytest
 
-from hyperjax.config import (MAX_EVAL_GROUPS, PRESETS, TRACED_FIELDS, TRANSFER_OVERRIDES,
+from hyperjax.config import (MAX_EVAL_GROUPS, PRESETS, TRACED_FIELDS, TRANSFER_OVERRIDES, Config,
                              make_config)
 
 
@@ -62,6 +62,9 @@ def test_actor_anchor_is_for_hlp_and_finetune_only():
   with pytest.raises(ValueError, match=r"^actor_anchor keeps the action near one frozen LLP's: "
                                        r"it applies to the methods hlp and finetune, not mixture$"):
     make_config("smoke", method="mixture", actor_anchor=1.0)
+  # A transfer run's zeroshot config from before 2026-12-23 holds the anchor's weight: it loads.
+  old = make_config("smoke", method="finetune", actor_anchor=0.4).to_dict()
+  assert Config.from_dict(dict(old, method="zeroshot")).actor_anchor == 0.4
   with pytest.raises(ValueError, match=r"^actor_anchor must be a finite number >= 0, got -1.0$"):
     make_config("smoke", actor_anchor=-1.0)
   with pytest.raises(ValueError, match=r"^actor_anchor_decay_steps must be >= 0, got -1$"):
