@@ -3,7 +3,9 @@
 - Figure 2 (``figure_pretrain``): LLP pretraining on the source task, eval return vs env steps.
 - Figure 3 (``figure_transfer``): one panel per task direction, one line per transfer method.
 - ``results_table``: final return, AUC, jumpstart and steps-to-threshold per method x direction,
-  each a mean over seeds with a 95% bootstrap confidence interval.
+  each a mean over seeds with a 95% bootstrap confidence interval; then each method's difference
+  from fine-tuning per direction (``differences``: a bootstrap CI of the difference of the means,
+  and the probability of improvement), also written as ``differences.csv``.
 
 Curves are mean +- standard error over seeds; the table's intervals are percentile-bootstrap CIs of
 the mean over seeds. ``make_figures`` (CLI: ``python -m hyperjax.figures``) discovers runs under
@@ -17,6 +19,7 @@ import csv
 import dataclasses
 import math
 import os
+import re
 import sys
 from dataclasses import dataclass, field
 
@@ -230,6 +233,45 @@ def bootstrap_mean_ci(values, level: float = CI_LEVEL, seed: int = 0) -> tuple[f
   low, high = float(res.confidence_interval.low), float(res.confidence_interval.high)
   # The percentile interval of a mean always brackets it; guard against round-off anyway.
   return mean, min(low, mean), max(high, mean)
+
+
+def bootstrap_difference_ci(a, b, level: float = CI_LEVEL,
+                            seed: int = 0) -> tuple[float, float, float]:
+  """mean(a) - mean(b) and its percentile-bootstrap confidence interval, each sample's seeds
+  resampled on their own (the seeds of two methods are independent runs).
+
+  Either sample with fewer than two values gives (difference, nan, nan); two samples that are
+  each constant give (d, d, d). An empty sample gives nan for all three.
+  """
+  from scipy import stats
+  x, y = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+  if len(x) == 0 or len(y) == 0:
+    return math.nan, math.nan, math.nan
+  diff = float(np.mean(x) - np.mean(y))
+  if len(x) < 2 or len(y) < 2:
+    return diff, math.nan, math.nan
+  if np.ptp(x) == 0 and np.ptp(y) == 0:
+    return diff, diff, diff
+
+  def statistic(u, v, axis=-1):
+    return np.mean(u, axis=axis) - np.mean(v, axis=axis)
+
+  res = stats.bootstrap((x, y), statistic, paired=False, confidence_level=level,
+                        n_resamples=BOOTSTRAP_RESAMPLES, method="percentile", vectorized=True,
+                        rng=np.random.default_rng(seed))
+  low, high = float(res.confidence_interval.low), float(res.confidence_interval.high)
+  return diff, min(low, diff), max(high, diff)
+
+
+def probability_of_improvement(a, b) -> float:
+  """P(X > Y) for X a value of ``a`` and Y one of ``b``, each pair counted once and ties half
+  (the Mann-Whitney U statistic over len(a) * len(b); Agarwal et al., 2021, "probability of
+  improvement"). nan when either is empty."""
+  x, y = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+  if len(x) == 0 or len(y) == 0:
+    return math.nan
+  above = (x[:, None] > y[None, :]).sum() + 0.5 * (x[:, None] == y[None, :]).sum()
+  return float(above / (len(x) * len(y)))
 
 
 # Ordering and formatting -----------------------------------------------------------------------
@@ -466,6 +508,68 @@ QUANTITIES = (("final_return", final_return), ("auc", auc), ("jumpstart", jumpst
 CSV_COLUMNS = (("section", "runs", "direction", "method", "seeds")
                + tuple(f"{q}_{s}" for q, _ in QUANTITIES for s in ("mean", "ci_low", "ci_high"))
                + ("threshold", "threshold_reached", "steps_to_threshold_median"))
+BASELINE = "finetune"         # the paper's baseline: the other methods' differences are from it
+DIFFERENCES = (("final_return", final_return), ("auc", auc))
+DIFF_COLUMNS = (("direction", "method", "baseline", "seeds", "baseline_seeds")
+                + tuple(f"{q}_{s}" for q, _ in DIFFERENCES
+                        for s in ("diff", "diff_ci_low", "diff_ci_high", "p_above")))
+_ANCHOR_SUFFIX = re.compile(r"-anchor[0-9.e+-]+$")
+
+
+def baseline_of(method: str, present) -> str | None:
+  """The fine-tuning label ``method`` is compared with: fine-tuning at the same actor-anchor
+  weight (``hlp-anchor0.4`` -> ``finetune-anchor0.4``; ``hlp``, ``hlp-lora`` -> ``finetune``) and,
+  for a curve kept apart by run, the same run's first. None for fine-tuning itself, zero-shot, or
+  when ``present`` (the labels of one direction) holds no such fine-tuning."""
+  run, name = _split_label(method)
+  if name.split("-")[0] == BASELINE or _is_zeroshot(method):
+    return None
+  anchor = _ANCHOR_SUFFIX.search(name)
+  target = BASELINE + (anchor.group(0) if anchor else "")
+  for candidate in ([f"{run}{RUN_SEP}{target}"] if run else []) + [target]:
+    if candidate in present:
+      return candidate
+  return None
+
+
+def differences(curves: list[Curve]) -> list[dict]:
+  """One row per direction and method that has a fine-tuning baseline (``baseline_of``): the
+  difference of the mean final return and of the mean AUC over seeds with a 95% bootstrap CI,
+  and the probability that a seed of the method ends above a seed of the baseline."""
+  rows = []
+  for direction in sorted({c.direction for c in curves}, key=_direction_key):
+    cells: dict[str, list[Curve]] = {}
+    for c in curves:
+      if c.direction == direction:
+        cells.setdefault(c.method, []).append(c)
+    for method in sorted(cells, key=_method_key):
+      baseline = baseline_of(method, cells)
+      if baseline is None:
+        continue
+      row = dict(direction=direction, method=method, baseline=baseline,
+                 seeds=len(cells[method]), baseline_seeds=len(cells[baseline]))
+      for name, fn in DIFFERENCES:
+        a, b = [fn(c) for c in cells[method]], [fn(c) for c in cells[baseline]]
+        diff, low, high = bootstrap_difference_ci(a, b)
+        row.update({f"{name}_diff": diff, f"{name}_diff_ci_low": low,
+                    f"{name}_diff_ci_high": high,
+                    f"{name}_p_above": probability_of_improvement(a, b)})
+      rows.append(row)
+  return rows
+
+
+def _verdict(row: dict, name: str) -> str:
+  low, high = row[f"{name}_diff_ci_low"], row[f"{name}_diff_ci_high"]
+  if math.isnan(low):
+    return "n/a"
+  return "ahead" if low > 0 else "behind" if high < 0 else "level"
+
+
+def _fmt_diff(row: dict, name: str) -> str:
+  diff, low, high = (row[f"{name}_{s}"] for s in ("diff", "diff_ci_low", "diff_ci_high"))
+  if math.isnan(low):
+    return f"{diff:+.1f} [n/a]"
+  return f"{diff:+.1f} [{low:+.1f}, {high:+.1f}]"
 
 
 def summarize(curves: list[Curve], threshold: float = THRESHOLD) -> dict:
@@ -503,8 +607,9 @@ def _csv_value(v):
 
 
 def results_table(runs: list[str], out_md: str, out_csv: str,
-                  threshold: float = THRESHOLD) -> tuple[str, str]:
-  """Writes the results table (Markdown and CSV) of transfer and pretrain runs.
+                  threshold: float = THRESHOLD) -> tuple[str, ...]:
+  """Writes the results table (Markdown and CSV) of transfer and pretrain runs, and, when there
+  are transfer runs, ``differences.csv`` next to the CSV.
 
   Transfer rows are per method x direction, pooling seeds over all given runs (two runs that hold
   the same seed of a method are kept apart: see ``_transfer_curves``); pretrain rows are
@@ -512,10 +617,11 @@ def results_table(runs: list[str], out_md: str, out_csv: str,
   under return vs env steps / step span (the mean return over training); jumpstart = return at the
   first eval point; steps to threshold = env steps of the first eval point with return >=
   ``threshold``. Each of the first three is reported as the mean over seeds with a 95% percentile
-  bootstrap CI; steps to threshold as "k/n seeds reached; median over those k".
+  bootstrap CI; steps to threshold as "k/n seeds reached; median over those k". Then each method
+  against fine-tuning in each direction (``differences``): is it ahead, behind or level?
 
   Returns:
-    (out_md, out_csv).
+    (out_md, out_csv), and the differences CSV's path when there are transfer runs.
   """
   loaded = _load(_expand(runs))
   if not loaded:
@@ -559,6 +665,26 @@ def results_table(runs: list[str], out_md: str, out_csv: str,
                    f"{_fmt_ci(row, 'final_return')} | {_fmt_ci(row, 'auc')} | "
                    f"{_fmt_ci(row, 'jumpstart')} | {_fmt_threshold(row)} |")
     lines.append("")
+  diff_rows = differences(transfer)
+  if diff_rows:
+    lines += ["## Differences from fine-tuning", "",
+              f"Each method against fine-tuning (the paper's baseline; at the same actor-anchor "
+              f"weight) in each direction: the difference of the means over seeds [{ci}: "
+              f"percentile bootstrap, each method's seeds resampled on their own, "
+              f"{BOOTSTRAP_RESAMPLES} resamples], and P(above): the probability that a seed of "
+              f"the method ends above a seed of fine-tuning (ties count half; the probability of "
+              f"improvement of Agarwal et al., 2021). The method is **ahead** or **behind** where "
+              f"the interval excludes 0, else level.", "",
+              f"| direction | method | vs | seeds | final return difference [{ci}] | "
+              f"P(above), final | AUC difference [{ci}] | final / AUC |",
+              "|---|---|---|---:|---:|---:|---:|---|"]
+    for row in diff_rows:
+      lines.append(f"| {row['direction']} | {row['method']} | {row['baseline']} | "
+                   f"{row['seeds']} / {row['baseline_seeds']} | "
+                   f"{_fmt_diff(row, 'final_return')} | {row['final_return_p_above']:.2f} | "
+                   f"{_fmt_diff(row, 'auc')} | "
+                   f"{_verdict(row, 'final_return')} / {_verdict(row, 'auc')} |")
+    lines.append("")
   if pretrain_rows:
     lines += ["## Pretraining (source task)", "",
               f"| run | seeds | final return [{ci}] | steps to threshold ({threshold:g}) |",
@@ -577,7 +703,15 @@ def results_table(runs: list[str], out_md: str, out_csv: str,
     writer.writeheader()
     for row in rows + pretrain_rows:
       writer.writerow({k: _csv_value(v) for k, v in row.items()})
-  return out_md, out_csv
+  if not transfer:
+    return out_md, out_csv
+  out_diff = os.path.join(os.path.dirname(out_csv), "differences.csv")
+  with open(out_diff, "w", newline="") as f:
+    writer = csv.DictWriter(f, DIFF_COLUMNS, lineterminator="\n")
+    writer.writeheader()
+    for row in diff_rows:
+      writer.writerow({k: _csv_value(v) for k, v in row.items()})
+  return out_md, out_csv, out_diff
 
 
 # Entry points ----------------------------------------------------------------------------------
@@ -588,7 +722,8 @@ def make_figures(runs: list[str] | None = None, out_dir: str = os.path.join("run
   a folder that is not itself a run stands for the runs below it).
 
   Writes ``figure2_pretrain.png``, ``figure3_transfer.png``, ``results.md`` and ``results.csv``
-  into ``out_dir``; a figure with no runs of its kind is skipped with a printed note.
+  (and, with transfer runs, ``differences.csv``) into ``out_dir``; a figure with no runs of its
+  kind is skipped with a printed note.
 
   Returns:
     The paths written.

@@ -374,6 +374,11 @@ def test_figures_writes_pngs_and_results_table(workspace, transfer_run):
       assert f.read(8) == PNG_MAGIC, name
   text = (out / "results.md").read_text()
   assert "hlp" in text and "-x" in text
+  # One seed a method: the difference from fine-tuning has no interval, so no verdict.
+  assert "| -x | hlp | finetune | 1 / 1 |" in text and "[n/a]" in text and "| n/a / n/a |" in text
+  with open(out / "differences.csv") as f:
+    assert [(r["direction"], r["method"], r["baseline"]) for r in csv.DictReader(f)] == [
+        ("-x", "hlp", "finetune")]
 
 
 @pytest.mark.parametrize("target", ["pretrain", "transfer", "transfer-all"])

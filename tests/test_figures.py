@@ -89,7 +89,8 @@ def test_make_figures_writes_pngs_and_table(runs_root, tmp_path):
   out = tmp_path / "figs"
   written = figures.make_figures(None, str(out), root=str(runs_root))
   names = sorted(os.path.basename(p) for p in written)
-  assert names == ["figure2_pretrain.png", "figure3_transfer.png", "results.csv", "results.md"]
+  assert names == ["differences.csv", "figure2_pretrain.png", "figure3_transfer.png",
+                   "results.csv", "results.md"]
   for p in written:
     assert os.path.getsize(p) > 0
   check_png(out / "figure2_pretrain.png")
@@ -126,8 +127,25 @@ def test_make_figures_writes_pngs_and_table(runs_root, tmp_path):
   assert "| -y | hlp | 3 |" in md and "2/3 seeds reached; median 1,500,000" in md
   assert "| -y | finetune | 3 |" in md and "not reached (0/3 seeds)" in md
   assert "## Pretraining" in md and "1/2 seeds reached; median 3,000,000" in md
-  # 4 directions x 3 methods + header and separator.
-  assert sum(line.startswith("| +") or line.startswith("| -") for line in md.splitlines()) == 12
+  # 4 directions x 3 methods, then the hlp - finetune difference in each direction.
+  assert sum(line.startswith("| +") or line.startswith("| -") for line in md.splitlines()) == 16
+
+  # hlp against fine-tuning: on +x the finals are 2000/2100/2200 against 1200/1250/1300 and the
+  # AUCs 1000/1100/1200 against 825/875/925, so every resampled difference is positive.
+  with open(out / "differences.csv") as f:
+    diffs = {(r["method"], r["direction"]): r for r in csv.DictReader(f)}
+  assert set(diffs) == {("hlp", d) for d in DIRECTIONS}   # not finetune, not zeroshot
+  plus_x = diffs[("hlp", "+x")]
+  assert plus_x["baseline"] == "finetune"
+  assert (plus_x["seeds"], plus_x["baseline_seeds"]) == ("3", "3")
+  for q, diff, lowest, highest in (("final_return", 850.0, 700.0, 1000.0),
+                                   ("auc", 225.0, 75.0, 375.0)):
+    low, mean, high = (float(plus_x[f"{q}_{s}"]) for s in ("diff_ci_low", "diff", "diff_ci_high"))
+    assert mean == pytest.approx(diff) and lowest <= low < mean < high <= highest, q
+    assert float(plus_x[f"{q}_p_above"]) == 1.0
+  assert float(diffs[("hlp", "-y")]["final_return_diff"]) == pytest.approx(5533.3333 - 1250.0)
+  assert "| +x | hlp | finetune | 3 / 3 | +850.0 [" in md and "| 1.00 | +225.0 [" in md
+  assert md.count("ahead / ahead |") == 4 and "## Differences from fine-tuning" in md
 
 
 def test_seed_quantities_by_hand():
@@ -148,6 +166,46 @@ def test_bootstrap_edge_cases():
   assert figures.bootstrap_mean_ci([2.0, 2.0, 2.0]) == (2.0, 2.0, 2.0)
   mean, low, high = figures.bootstrap_mean_ci([1.0, 2.0, 3.0, 10.0])
   assert low <= mean <= high and low < high
+
+
+def test_difference_and_probability_of_improvement_by_hand():
+  # Resampled means of [0, 1] lie in [0, 1] and of [5, 6] in [5, 6]: the difference in [-6, -4].
+  diff, low, high = figures.bootstrap_difference_ci([0.0, 1.0], [5.0, 6.0])
+  assert diff == -5.0 and -6.0 <= low < diff < high <= -4.0
+  diff, low, high = figures.bootstrap_difference_ci([1.0, 2.0, 3.0], [2.0, 2.0, 2.0])
+  assert diff == 0.0 and low < 0.0 < high
+  assert figures.bootstrap_difference_ci([3.0, 3.0], [1.0, 1.0, 1.0]) == (2.0, 2.0, 2.0)
+  diff, low, high = figures.bootstrap_difference_ci([4.0], [1.0, 2.0])
+  assert diff == 2.5 and math.isnan(low) and math.isnan(high)
+  assert all(math.isnan(v) for v in figures.bootstrap_difference_ci([], [1.0, 2.0]))
+  # [1, 2, 3] against [2, 2, 2]: 3 pairs above, 3 tied (half each), 3 below: 4.5 / 9.
+  assert figures.probability_of_improvement([1.0, 2.0, 3.0], [2.0, 2.0, 2.0]) == 0.5
+  assert figures.probability_of_improvement([1.0, 4.0], [2.0, 3.0, 5.0]) == pytest.approx(2 / 6)
+  assert math.isnan(figures.probability_of_improvement([1.0], []))
+
+
+def test_each_method_is_compared_with_fine_tuning_at_its_anchor_weight():
+  present = {"finetune", "finetune-anchor0.4", "finetune-anchor1e-05", "x/tr: finetune"}
+  assert figures.baseline_of("hlp-anchor0.4", present) == "finetune-anchor0.4"
+  assert figures.baseline_of("hlp-anchor1e-05", present) == "finetune-anchor1e-05"
+  assert figures.baseline_of("hlp-lora", present) == "finetune"
+  assert figures.baseline_of("mixture", present) == "finetune"
+  assert figures.baseline_of("x/tr: hlp", present) == "x/tr: finetune"   # the same run's first
+  assert figures.baseline_of("y/tr: hlp", present) == "finetune"
+  assert figures.baseline_of("hlp-anchor0.2", present) is None   # no fine-tuning at 0.2
+  for method in ("finetune", "finetune-anchor0.4", "x/tr: finetune", "zeroshot"):
+    assert figures.baseline_of(method, present) is None
+  assert figures.baseline_of("hlp", {"scratch", "zeroshot"}) is None
+
+  def curve(method, seed, final):
+    return figures.Curve("r", method, "-x", seed, np.array([0.0, 1.0]), np.array([0.0, final]))
+  rows = figures.differences([curve("hlp", 0, 0.0), curve("hlp", 1, 1.0),
+                              curve("finetune", 0, 5.0), curve("finetune", 1, 6.0),
+                              curve("scratch", 0, 5.5), curve("scratch", 1, 5.5)])
+  assert [(r["method"], r["baseline"]) for r in rows] == [("hlp", "finetune"),
+                                                          ("scratch", "finetune")]
+  assert [figures._verdict(r, "final_return") for r in rows] == ["behind", "level"]
+  assert rows[1]["final_return_p_above"] == 0.5 and rows[0]["final_return_p_above"] == 0.0
 
 
 def test_single_seed_table_prints_na(tmp_path):
