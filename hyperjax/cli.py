@@ -202,6 +202,8 @@ def build_parser() -> argparse.ArgumentParser:
                  "runs such as the GPU sessions' committed docs/gpu-*/*.tgz (default: all under "
                  "runs/)")
   f.add_argument("--out", default=os.path.join("runs", "figures"), help="output folder (default: runs/figures)")
+  from hyperjax.figures import BASELINE_HELP
+  f.add_argument("--baseline", default=None, metavar="METHOD", help=BASELINE_HELP)
 
   r = sub.add_parser("render", help="video and top-down trajectory of one episode of a trained policy")
   r.add_argument("--run", required=True, help="pretrain or transfer run directory, or a .tgz, "
@@ -337,7 +339,7 @@ def main(argv=None) -> int:
       transfer(args)
     elif args.command == "figures":
       from hyperjax.figures import make_figures
-      for path in make_figures(args.runs, args.out):
+      for path in make_figures(args.runs, args.out, baseline=args.baseline):
         print(path)
     elif args.command == "render":
       from hyperjax.render import render_command

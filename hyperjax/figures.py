@@ -514,28 +514,40 @@ DIFF_COLUMNS = (("direction", "method", "baseline", "seeds", "baseline_seeds")
                 + tuple(f"{q}_{s}" for q, _ in DIFFERENCES
                         for s in ("diff", "diff_ci_low", "diff_ci_high", "p_above")))
 _ANCHOR_SUFFIX = re.compile(r"-anchor[0-9.e+-]+$")
+BASELINE_HELP = ("the method the others are compared with in the table's differences, at the same "
+                 "actor-anchor weight (default: finetune, where the runs have it), e.g. hlp to "
+                 "compare modulation variants with the paper's HLP")
 
 
-def baseline_of(method: str, present) -> str | None:
-  """The fine-tuning label ``method`` is compared with: fine-tuning at the same actor-anchor
-  weight (``hlp-anchor0.4`` -> ``finetune-anchor0.4``; ``hlp``, ``hlp-lora`` -> ``finetune``) and,
-  for a curve kept apart by run, the same run's first. None for fine-tuning itself, zero-shot, or
-  when ``present`` (the labels of one direction) holds no such fine-tuning."""
+def baseline_of(method: str, present, baseline: str = BASELINE) -> str | None:
+  """The label ``method`` is compared with: ``baseline`` (fine-tuning unless said) at the same
+  actor-anchor weight (``hlp-anchor0.4`` -> ``finetune-anchor0.4``; ``hlp``, ``hlp-lora`` ->
+  ``finetune``) and, for a curve kept apart by run, the same run's first. None for the baseline
+  itself, zero-shot, or when ``present`` (the labels of one direction) holds no such label."""
   run, name = _split_label(method)
-  if name.split("-")[0] == BASELINE or _is_zeroshot(method):
-    return None
   anchor = _ANCHOR_SUFFIX.search(name)
-  target = BASELINE + (anchor.group(0) if anchor else "")
+  target = baseline + (anchor.group(0) if anchor else "")
+  if name == target or _is_zeroshot(method):
+    return None
   for candidate in ([f"{run}{RUN_SEP}{target}"] if run else []) + [target]:
     if candidate in present:
       return candidate
   return None
 
 
-def differences(curves: list[Curve]) -> list[dict]:
-  """One row per direction and method that has a fine-tuning baseline (``baseline_of``): the
-  difference of the mean final return and of the mean AUC over seeds with a 95% bootstrap CI,
-  and the probability that a seed of the method ends above a seed of the baseline."""
+def check_baseline(curves: list[Curve], baseline: str) -> None:
+  """A one-line ValueError when no transfer curve is ``baseline``'s (at any anchor weight)."""
+  names = sorted({_ANCHOR_SUFFIX.sub("", _split_label(c.method)[1]) for c in curves},
+                 key=_method_key)
+  if baseline not in names:
+    raise ValueError(f"--baseline {baseline!r} names no transfer method of the runs"
+                     + (f" ({', '.join(names)})" if names else " (they hold no transfer run)"))
+
+
+def differences(curves: list[Curve], baseline: str = BASELINE) -> list[dict]:
+  """One row per direction and method that has a baseline (``baseline_of``): the difference of
+  the mean final return and of the mean AUC over seeds with a 95% bootstrap CI, and the
+  probability that a seed of the method ends above a seed of the baseline."""
   rows = []
   for direction in sorted({c.direction for c in curves}, key=_direction_key):
     cells: dict[str, list[Curve]] = {}
@@ -543,13 +555,13 @@ def differences(curves: list[Curve]) -> list[dict]:
       if c.direction == direction:
         cells.setdefault(c.method, []).append(c)
     for method in sorted(cells, key=_method_key):
-      baseline = baseline_of(method, cells)
-      if baseline is None:
+      other = baseline_of(method, cells, baseline)
+      if other is None:
         continue
-      row = dict(direction=direction, method=method, baseline=baseline,
-                 seeds=len(cells[method]), baseline_seeds=len(cells[baseline]))
+      row = dict(direction=direction, method=method, baseline=other,
+                 seeds=len(cells[method]), baseline_seeds=len(cells[other]))
       for name, fn in DIFFERENCES:
-        a, b = [fn(c) for c in cells[method]], [fn(c) for c in cells[baseline]]
+        a, b = [fn(c) for c in cells[method]], [fn(c) for c in cells[other]]
         diff, low, high = bootstrap_difference_ci(a, b)
         row.update({f"{name}_diff": diff, f"{name}_diff_ci_low": low,
                     f"{name}_diff_ci_high": high,
@@ -606,8 +618,8 @@ def _csv_value(v):
   return v
 
 
-def results_table(runs: list[str], out_md: str, out_csv: str,
-                  threshold: float = THRESHOLD) -> tuple[str, ...]:
+def results_table(runs: list[str], out_md: str, out_csv: str, threshold: float = THRESHOLD,
+                  baseline: str = BASELINE) -> tuple[str, ...]:
   """Writes the results table (Markdown and CSV) of transfer and pretrain runs, and, when there
   are transfer runs, ``differences.csv`` next to the CSV.
 
@@ -618,7 +630,8 @@ def results_table(runs: list[str], out_md: str, out_csv: str,
   first eval point; steps to threshold = env steps of the first eval point with return >=
   ``threshold``. Each of the first three is reported as the mean over seeds with a 95% percentile
   bootstrap CI; steps to threshold as "k/n seeds reached; median over those k". Then each method
-  against fine-tuning in each direction (``differences``): is it ahead, behind or level?
+  against ``baseline`` (fine-tuning unless said) in each direction (``differences``): is it
+  ahead, behind or level?
 
   Returns:
     (out_md, out_csv), and the differences CSV's path when there are transfer runs.
@@ -665,14 +678,16 @@ def results_table(runs: list[str], out_md: str, out_csv: str,
                    f"{_fmt_ci(row, 'final_return')} | {_fmt_ci(row, 'auc')} | "
                    f"{_fmt_ci(row, 'jumpstart')} | {_fmt_threshold(row)} |")
     lines.append("")
-  diff_rows = differences(transfer)
+  diff_rows = differences(transfer, baseline)
   if diff_rows:
-    lines += ["## Differences from fine-tuning", "",
-              f"Each method against fine-tuning (the paper's baseline; at the same actor-anchor "
-              f"weight) in each direction: the difference of the means over seeds [{ci}: "
-              f"percentile bootstrap, each method's seeds resampled on their own, "
-              f"{BOOTSTRAP_RESAMPLES} resamples], and P(above): the probability that a seed of "
-              f"the method ends above a seed of fine-tuning (ties count half; the probability of "
+    other = "fine-tuning" if baseline == BASELINE else baseline
+    lines += [f"## Differences from {other}", "",
+              f"Each method against {other} ("
+              + ("the paper's baseline; " if baseline == BASELINE else "")
+              + f"at the same actor-anchor weight) in each direction: the difference of the means "
+              f"over seeds [{ci}: percentile bootstrap, each method's seeds resampled on their "
+              f"own, {BOOTSTRAP_RESAMPLES} resamples], and P(above): the probability that a seed "
+              f"of the method ends above a seed of {other} (ties count half; the probability of "
               f"improvement of Agarwal et al., 2021). The method is **ahead** or **behind** where "
               f"the interval excludes 0, else level.", "",
               f"| direction | method | vs | seeds | final return difference [{ci}] | "
@@ -717,19 +732,22 @@ def results_table(runs: list[str], out_md: str, out_csv: str,
 # Entry points ----------------------------------------------------------------------------------
 
 def make_figures(runs: list[str] | None = None, out_dir: str = os.path.join("runs", "figures"),
-                 root: str = "runs", threshold: float = THRESHOLD) -> list[str]:
+                 root: str = "runs", threshold: float = THRESHOLD,
+                 baseline: str | None = None) -> list[str]:
   """Figure 2, Figure 3 and the results table of ``runs`` (None or []: every run under ``root``;
   a folder that is not itself a run stands for the runs below it).
 
   Writes ``figure2_pretrain.png``, ``figure3_transfer.png``, ``results.md`` and ``results.csv``
   (and, with transfer runs, ``differences.csv``) into ``out_dir``; a figure with no runs of its
-  kind is skipped with a printed note.
+  kind is skipped with a printed note. ``baseline``: the method the others are compared with
+  (None: fine-tuning where the runs have it; a name they lack is an error before anything is
+  written).
 
   Returns:
     The paths written.
 
   Raises:
-    ValueError: when no runs are found.
+    ValueError: when no runs are found, or when the runs have no ``baseline`` method.
   """
   paths = discover_runs(root) if not runs else _expand(runs)   # [] (bare --runs) as None
   where = root if not runs else ", ".join(runs)
@@ -738,6 +756,8 @@ def make_figures(runs: list[str] | None = None, out_dir: str = os.path.join("run
     raise ValueError(f"no runs found under {where.rstrip('/')}/: run `make pretrain` first")
   pretrain = [r.path for r in loaded if r.kind == "pretrain"]
   transfer = [r.path for r in loaded if r.kind != "pretrain"]
+  if baseline is not None:
+    check_baseline(_transfer_curves(loaded), baseline)
   apart = sorted({_split_label(c.method)[0] for c in _transfer_curves(loaded)} - {""})
   if apart:
     print(f"figures: note: {', '.join(apart)} hold the same seeds of a method: its curves are "
@@ -753,7 +773,8 @@ def make_figures(runs: list[str] | None = None, out_dir: str = os.path.join("run
   else:
     print("figures: no transfer runs: skipping figure3_transfer.png")
   written.extend(results_table(pretrain + transfer, os.path.join(out_dir, "results.md"),
-                               os.path.join(out_dir, "results.csv"), threshold=threshold))
+                               os.path.join(out_dir, "results.csv"), threshold=threshold,
+                               baseline=baseline or BASELINE))
   return written
 
 
@@ -766,10 +787,12 @@ def main(argv: list[str] | None = None) -> int:
   parser.add_argument("--out", default=None, help="output folder (default: <root>/figures)")
   parser.add_argument("--threshold", type=float, default=THRESHOLD,
                       help=f"solve threshold of the eval return (default: {THRESHOLD:g})")
+  parser.add_argument("--baseline", default=None, metavar="METHOD", help=BASELINE_HELP)
   args = parser.parse_args(argv)
   out_dir = args.out or os.path.join(args.root, "figures")
   try:
-    written = make_figures(args.runs, out_dir, root=args.root, threshold=args.threshold)
+    written = make_figures(args.runs, out_dir, root=args.root, threshold=args.threshold,
+                           baseline=args.baseline)
   except ValueError as e:
     print(f"hyperjax figures: {e}", file=sys.stderr)
     return 2

@@ -208,6 +208,36 @@ def test_each_method_is_compared_with_fine_tuning_at_its_anchor_weight():
   assert rows[1]["final_return_p_above"] == 0.5 and rows[0]["final_return_p_above"] == 0.0
 
 
+def test_baseline_option_compares_with_another_method_and_a_wrong_name_is_one_line(tmp_path,
+                                                                                  capsys):
+  present = {"hlp", "hlp-anchor0.4", "finetune"}
+  assert figures.baseline_of("hlp-lora", present, "hlp") == "hlp"
+  assert figures.baseline_of("hlp-lora-anchor0.4", present, "hlp") == "hlp-anchor0.4"
+  assert figures.baseline_of("finetune", present, "hlp") == "hlp"
+  assert figures.baseline_of("hlp", present, "hlp") is None
+  assert figures.baseline_of("hlp-anchor0.4", present, "hlp") is None
+  run = str(tmp_path / "tr")
+  write_run(run, "transfer", [row(m, "+x", s, t, r)
+                              for m, base in (("hlp", 0.0), ("hlp-lora", 9.0))
+                              for s in range(2) for t, r in ((0, 0.0), (1000, base + s))])
+  out = tmp_path / "out"
+  from hyperjax import cli
+  assert cli.main(["figures", "--runs", run, "--out", str(out), "--baseline", "hlp"]) == 0
+  md = (out / "results.md").read_text()
+  # Finals 9, 10 against 0, 1: resampled means 9-10 and 0-1, so the difference spans 8 to 10;
+  # the AUCs (a line from 0 to the final) are half the finals.
+  assert "## Differences from hlp" in md
+  assert ("| +x | hlp-lora | hlp | 2 / 2 | +9.0 [+8.0, +10.0] | 1.00 | +4.5 [+4.0, +5.0] | "
+          "ahead / ahead |") in md
+  capsys.readouterr()
+  for main, prefix in ((cli.main, ["figures"]), (figures.main, [])):
+    bad = tmp_path / "bad"
+    assert main([*prefix, "--runs", run, "--out", str(bad), "--baseline", "hpl"]) == 2
+    err = capsys.readouterr().err
+    assert err.endswith("--baseline 'hpl' names no transfer method of the runs (hlp, hlp-lora)\n")
+    assert err.count("\n") == 1 and not bad.exists()
+
+
 def test_single_seed_table_prints_na(tmp_path):
   run = tmp_path / "pretrain-one"
   write_run(str(run), "pretrain", [row("pretrain", "any", 0, t, r)
