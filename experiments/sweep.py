@@ -3,7 +3,8 @@
 Traced fields (learning rates, noise, tau, gamma, reward scale) are vmapped over; static fields
 (batch size, n-step, widths, ...) change the compiled program, so each static combination is its
 own program. Writes ``sweep.csv`` (one row per grid point and seed, final eval return) and
-``sweep.md`` (grid points ranked by mean final eval return) into the output folder.
+``sweep.md`` (grid points ranked by mean final eval return, each with its difference from the
+best and a 95% bootstrap interval of it) into the output folder.
 
   python experiments/sweep.py --preset smoke --env point --grid actor_lr=1e-4,1e-3 tau=0.005,0.05 --seeds 2
 """
@@ -74,6 +75,31 @@ class _Parser(cli._Parser):   # the CLI's one-line argparse errors, as "sweep: e
   NAME = "sweep"
 
 
+def ranking_table(results):
+  """sweep.md's lines: grid points ranked by mean final eval return over their seeds, each with
+  its difference from rank 1 (a 95% bootstrap interval, each point's seeds resampled on their
+  own) and P(above rank 1), the chance that one of its seeds ends above one of rank 1's: a point
+  whose interval holds 0 is not told apart from the best by these seeds."""
+  from hyperjax.figures import bootstrap_difference_ci, probability_of_improvement
+  ranked = {}
+  for r in results:
+    ranked.setdefault(json.dumps(r["point"]), []).append(r["final"])
+  lines = ["| rank | grid point | seeds | final eval return (mean ± s.e.) | "
+           "difference from rank 1 [95% CI] | P(above rank 1) |", "|---|---|---|---|---|---|"]
+  order = sorted(ranked.items(), key=lambda kv: -np.mean(kv[1]))
+  for rank, (point, finals) in enumerate(order, 1):
+    se = np.std(finals, ddof=1) / np.sqrt(len(finals)) if len(finals) > 1 else 0.0
+    if rank == 1:
+      versus = "- | -"
+    else:
+      diff, low, high = bootstrap_difference_ci(finals, order[0][1])
+      ci = "n/a" if np.isnan(low) else f"{low:+.1f}, {high:+.1f}"
+      versus = f"{diff:+.1f} [{ci}] | {probability_of_improvement(finals, order[0][1]):.2f}"
+    lines.append(f"| {rank} | {point} | {len(finals)} | {np.mean(finals):.1f} ± {se:.1f} | "
+                 f"{versus} |")
+  return lines
+
+
 def main(argv=None):
   p = _Parser(description=__doc__.splitlines()[0])
   p.add_argument("--preset", default=None)
@@ -140,14 +166,7 @@ def main(argv=None):
     for r in results:
       f.write(",".join([str(r["point"][n]) for n in names]
                        + [str(r["seed"]), f"{r['final']:.2f}", f"{r['best']:.2f}", f"{r['wall_s']:.1f}"]) + "\n")
-  ranked = {}
-  for r in results:
-    ranked.setdefault(json.dumps(r["point"]), []).append(r["final"])
-  lines = ["| rank | grid point | seeds | final eval return (mean ± s.e.) |", "|---|---|---|---|"]
-  order = sorted(ranked.items(), key=lambda kv: -np.mean(kv[1]))
-  for rank, (point, finals) in enumerate(order, 1):
-    se = np.std(finals, ddof=1) / np.sqrt(len(finals)) if len(finals) > 1 else 0.0
-    lines.append(f"| {rank} | {point} | {len(finals)} | {np.mean(finals):.1f} ± {se:.1f} |")
+  lines = ranking_table(results)
   with open(os.path.join(out, "sweep.md"), "w") as f:
     f.write("\n".join(lines) + "\n")
   print("\n".join(lines))
