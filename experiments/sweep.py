@@ -4,7 +4,7 @@ Traced fields (learning rates, noise, tau, gamma, reward scale) are vmapped over
 (batch size, n-step, widths, ...) change the compiled program, so each static combination is its
 own program. Writes ``sweep.csv`` (one row per grid point and seed, final eval return) and
 ``sweep.md`` (grid points ranked by mean final eval return, each with its difference from the
-best and a 95% bootstrap interval of it) into the output folder.
+best and a 95% interval of it, paired by seed) into the output folder.
 
   python experiments/sweep.py --preset smoke --env point --grid actor_lr=1e-4,1e-3 tau=0.005,0.05 --seeds 2
 """
@@ -77,12 +77,13 @@ class _Parser(cli._Parser):   # the CLI's one-line argparse errors, as "sweep: e
 
 def ranking_table(results):
   """sweep.md's lines: grid points ranked by mean final eval return over their seeds, each with
-  its difference from rank 1 (a 95% bootstrap interval, each point's seeds resampled on their
-  own) and P(above rank 1), the chance that one of its seeds ends above one of rank 1's: a point
-  whose interval holds 0 is not told apart from the best by these seeds."""
-  from hyperjax.figures import bootstrap_difference_ci, probability_of_improvement
+  its difference from rank 1 (Student's t 95% interval of the per-seed differences: seed s of
+  every point starts from the same key, so the two are paired by seed) and P(above rank 1), the
+  chance that one of its seeds ends above one of rank 1's: a point whose interval holds 0 is not
+  told apart from the best by these seeds."""
+  from hyperjax.figures import difference_ci, probability_of_improvement
   ranked = {}
-  for r in results:
+  for r in sorted(results, key=lambda r: r["seed"]):
     ranked.setdefault(json.dumps(r["point"]), []).append(r["final"])
   lines = ["| rank | grid point | seeds | final eval return (mean ± s.e.) | "
            "difference from rank 1 [95% CI] | P(above rank 1) |", "|---|---|---|---|---|---|"]
@@ -92,7 +93,7 @@ def ranking_table(results):
     if rank == 1:
       versus = "- | -"
     else:
-      diff, low, high = bootstrap_difference_ci(finals, order[0][1])
+      diff, low, high = difference_ci(finals, order[0][1], paired=True)
       ci = "n/a" if np.isnan(low) else f"{low:+.1f}, {high:+.1f}"
       versus = f"{diff:+.1f} [{ci}] | {probability_of_improvement(finals, order[0][1]):.2f}"
     lines.append(f"| {rank} | {point} | {len(finals)} | {np.mean(finals):.1f} ± {se:.1f} | "

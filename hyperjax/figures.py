@@ -4,8 +4,8 @@
 - Figure 3 (``figure_transfer``): one panel per task direction, one line per transfer method.
 - ``results_table``: final return, AUC, jumpstart and steps-to-threshold per method x direction,
   each a mean over seeds with a 95% bootstrap confidence interval; then each method's difference
-  from fine-tuning per direction (``differences``: a bootstrap CI of the difference of the means,
-  and the probability of improvement), also written as ``differences.csv``.
+  from fine-tuning per direction (``differences``: a Student-t CI of the difference of the means,
+  paired by seed, and the probability of improvement), also written as ``differences.csv``.
 
 Curves are mean +- standard error over seeds; the table's intervals are percentile-bootstrap CIs of
 the mean over seeds. ``make_figures`` (CLI: ``python -m hyperjax.figures``) discovers runs under
@@ -235,32 +235,38 @@ def bootstrap_mean_ci(values, level: float = CI_LEVEL, seed: int = 0) -> tuple[f
   return mean, min(low, mean), max(high, mean)
 
 
-def bootstrap_difference_ci(a, b, level: float = CI_LEVEL,
-                            seed: int = 0) -> tuple[float, float, float]:
-  """mean(a) - mean(b) and its percentile-bootstrap confidence interval, each sample's seeds
-  resampled on their own (the seeds of two methods are independent runs).
+def difference_ci(a, b, paired: bool = False,
+                  level: float = CI_LEVEL) -> tuple[float, float, float]:
+  """mean(a) - mean(b) and its Student-t confidence interval: ``paired`` (a[i] and b[i] are one
+  seed's two runs), the one-sample interval of the per-seed differences; else Welch's interval
+  (unequal variances, Welch-Satterthwaite degrees of freedom).
 
-  Either sample with fewer than two values gives (difference, nan, nan); two samples that are
-  each constant give (d, d, d). An empty sample gives nan for all three.
+  Not a bootstrap: with the few seeds RL runs have, a percentile bootstrap's interval is too
+  narrow (for normal data of 5 values its nominal 95% covers ~83%, of 10 ~91%; this project's
+  simulation, 2026-12-24), while t's holds its level for normal data. Either sample with fewer
+  than two values gives (difference, nan, nan); a zero standard error (d, d, d); an empty sample
+  nan for all three.
   """
   from scipy import stats
   x, y = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
   if len(x) == 0 or len(y) == 0:
     return math.nan, math.nan, math.nan
+  if paired and len(x) != len(y):
+    raise ValueError(f"difference_ci: paired samples of {len(x)} and {len(y)} values")
   diff = float(np.mean(x) - np.mean(y))
   if len(x) < 2 or len(y) < 2:
     return diff, math.nan, math.nan
-  if np.ptp(x) == 0 and np.ptp(y) == 0:
+  if paired:
+    d = x - y
+    se, dof = float(np.std(d, ddof=1) / np.sqrt(len(d))), len(d) - 1
+  else:
+    vx, vy = np.var(x, ddof=1) / len(x), np.var(y, ddof=1) / len(y)
+    se = float(np.sqrt(vx + vy))
+    dof = (vx + vy) ** 2 / (vx ** 2 / (len(x) - 1) + vy ** 2 / (len(y) - 1)) if se > 0 else 1
+  if se == 0:
     return diff, diff, diff
-
-  def statistic(u, v, axis=-1):
-    return np.mean(u, axis=axis) - np.mean(v, axis=axis)
-
-  res = stats.bootstrap((x, y), statistic, paired=False, confidence_level=level,
-                        n_resamples=BOOTSTRAP_RESAMPLES, method="percentile", vectorized=True,
-                        rng=np.random.default_rng(seed))
-  low, high = float(res.confidence_interval.low), float(res.confidence_interval.high)
-  return diff, min(low, diff), max(high, diff)
+  half = float(stats.t.ppf(0.5 + level / 2, dof)) * se
+  return diff, diff - half, diff + half
 
 
 def probability_of_improvement(a, b) -> float:
@@ -510,7 +516,7 @@ CSV_COLUMNS = (("section", "runs", "direction", "method", "seeds")
                + ("threshold", "threshold_reached", "steps_to_threshold_median"))
 BASELINE = "finetune"         # the paper's baseline: the other methods' differences are from it
 DIFFERENCES = (("final_return", final_return), ("auc", auc))
-DIFF_COLUMNS = (("direction", "method", "baseline", "seeds", "baseline_seeds")
+DIFF_COLUMNS = (("direction", "method", "baseline", "seeds", "baseline_seeds", "paired")
                 + tuple(f"{q}_{s}" for q, _ in DIFFERENCES
                         for s in ("diff", "diff_ci_low", "diff_ci_high", "p_above")))
 _ANCHOR_SUFFIX = re.compile(r"-anchor[0-9.e+-]+$")
@@ -547,7 +553,13 @@ def check_baseline(curves: list[Curve], baseline: str) -> None:
 def differences(curves: list[Curve], baseline: str = BASELINE) -> list[dict]:
   """One row per direction and method that has a baseline (``baseline_of``): the difference of
   the mean final return and of the mean AUC over seeds with a 95% bootstrap CI, and the
-  probability that a seed of the method ends above a seed of the baseline."""
+  probability that a seed of the method ends above a seed of the baseline.
+
+  Where both hold the same seeds (two or more) the difference is paired by seed: seed s of a
+  transfer method starts from LLP seed s mod the LLP's seeds whatever the method, so its two
+  runs share the LLP, which moves both (the forty-fifth GPU session's final returns correlate
+  0.45-0.85 between the HLP and fine-tuning over seeds). The CI (``difference_ci``) is then
+  Student's t interval of the per-seed differences; otherwise Welch's."""
   rows = []
   for direction in sorted({c.direction for c in curves}, key=_direction_key):
     cells: dict[str, list[Curve]] = {}
@@ -558,11 +570,14 @@ def differences(curves: list[Curve], baseline: str = BASELINE) -> list[dict]:
       other = baseline_of(method, cells, baseline)
       if other is None:
         continue
+      mine = sorted(cells[method], key=lambda c: c.seed)
+      theirs = sorted(cells[other], key=lambda c: c.seed)
+      paired = len(mine) >= 2 and [c.seed for c in mine] == [c.seed for c in theirs]
       row = dict(direction=direction, method=method, baseline=other,
-                 seeds=len(cells[method]), baseline_seeds=len(cells[other]))
+                 seeds=len(mine), baseline_seeds=len(theirs), paired=paired)
       for name, fn in DIFFERENCES:
-        a, b = [fn(c) for c in cells[method]], [fn(c) for c in cells[other]]
-        diff, low, high = bootstrap_difference_ci(a, b)
+        a, b = [fn(c) for c in mine], [fn(c) for c in theirs]
+        diff, low, high = difference_ci(a, b, paired=paired)
         row.update({f"{name}_diff": diff, f"{name}_diff_ci_low": low,
                     f"{name}_diff_ci_high": high,
                     f"{name}_p_above": probability_of_improvement(a, b)})
@@ -666,7 +681,10 @@ def results_table(runs: list[str], out_md: str, out_csv: str, threshold: float =
            f"threshold** = env steps of the first eval point with return >= {threshold:g}. "
            f"The first three are the mean over seeds [{ci}: percentile bootstrap of the mean, "
            f"{BOOTSTRAP_RESAMPLES} resamples; n/a with fewer than 2 seeds]; steps to threshold is "
-           f"reported as k/n seeds reached; median steps over those that did.", ""]
+           f"reported as k/n seeds reached; median steps over those that did. With few seeds a "
+           f"percentile bootstrap's interval is too narrow (for normal data its nominal 95% "
+           f"covers ~83% with 5 seeds, ~91% with 10): to compare two methods, read the "
+           f"differences below, not whether two of these intervals overlap.", ""]
   if rows:
     lines += ["## Transfer", "",
               f"| direction | method | seeds | final return [{ci}] | "
@@ -685,8 +703,10 @@ def results_table(runs: list[str], out_md: str, out_csv: str, threshold: float =
               f"Each method against {other} ("
               + ("the paper's baseline; " if baseline == BASELINE else "")
               + f"at the same actor-anchor weight) in each direction: the difference of the means "
-              f"over seeds [{ci}: percentile bootstrap, each method's seeds resampled on their "
-              f"own, {BOOTSTRAP_RESAMPLES} resamples], and P(above): the probability that a seed "
+              f"over seeds [{ci}: Student's t interval of the per-seed differences where both "
+              f"hold the same seeds (**paired**: seed s of each starts from the same LLP seed), "
+              f"else Welch's; not a bootstrap, whose intervals are too narrow for a few seeds], "
+              f"and P(above): the probability that a seed "
               f"of the method ends above a seed of {other} (ties count half; the probability of "
               f"improvement of Agarwal et al., 2021). The method is **ahead** or **behind** where "
               f"the interval excludes 0, else level.", "",
@@ -695,8 +715,9 @@ def results_table(runs: list[str], out_md: str, out_csv: str, threshold: float =
               "|---|---|---|---:|---:|---:|---:|---|"]
     for row in diff_rows:
       lines.append(f"| {row['direction']} | {row['method']} | {row['baseline']} | "
-                   f"{row['seeds']} / {row['baseline_seeds']} | "
-                   f"{_fmt_diff(row, 'final_return')} | {row['final_return_p_above']:.2f} | "
+                   + (f"{row['seeds']} paired | " if row["paired"] else
+                      f"{row['seeds']} / {row['baseline_seeds']} | ")
+                   + f"{_fmt_diff(row, 'final_return')} | {row['final_return_p_above']:.2f} | "
                    f"{_fmt_diff(row, 'auc')} | "
                    f"{_verdict(row, 'final_return')} / {_verdict(row, 'auc')} |")
     lines.append("")

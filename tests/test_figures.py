@@ -130,22 +130,26 @@ def test_make_figures_writes_pngs_and_table(runs_root, tmp_path):
   # 4 directions x 3 methods, then the hlp - finetune difference in each direction.
   assert sum(line.startswith("| +") or line.startswith("| -") for line in md.splitlines()) == 16
 
-  # hlp against fine-tuning: on +x the finals are 2000/2100/2200 against 1200/1250/1300 and the
-  # AUCs 1000/1100/1200 against 825/875/925, so every resampled difference is positive.
+  # hlp against fine-tuning, paired by seed: on +x the finals are 2000/2100/2200 against
+  # 1200/1250/1300 (differences 800/850/900) and the AUCs 1000/1100/1200 against 825/875/925
+  # (175/225/275): each s.d. 50, so t's interval is the mean +- 4.303 * 50 / sqrt(3) = 124.2.
   with open(out / "differences.csv") as f:
     diffs = {(r["method"], r["direction"]): r for r in csv.DictReader(f)}
   assert set(diffs) == {("hlp", d) for d in DIRECTIONS}   # not finetune, not zeroshot
   plus_x = diffs[("hlp", "+x")]
   assert plus_x["baseline"] == "finetune"
   assert (plus_x["seeds"], plus_x["baseline_seeds"]) == ("3", "3")
-  for q, diff, lowest, highest in (("final_return", 850.0, 700.0, 1000.0),
-                                   ("auc", 225.0, 75.0, 375.0)):
+  assert plus_x["paired"] == "True"
+  for q, diff in (("final_return", 850.0), ("auc", 225.0)):
     low, mean, high = (float(plus_x[f"{q}_{s}"]) for s in ("diff_ci_low", "diff", "diff_ci_high"))
-    assert mean == pytest.approx(diff) and lowest <= low < mean < high <= highest, q
+    assert (low, mean, high) == pytest.approx((diff - 124.2068, diff, diff + 124.2068)), q
     assert float(plus_x[f"{q}_p_above"]) == 1.0
   assert float(diffs[("hlp", "-y")]["final_return_diff"]) == pytest.approx(5533.3333 - 1250.0)
-  assert "| +x | hlp | finetune | 3 / 3 | +850.0 [" in md and "| 1.00 | +225.0 [" in md
-  assert md.count("ahead / ahead |") == 4 and "## Differences from fine-tuning" in md
+  assert "| +x | hlp | finetune | 3 paired | +850.0 [" in md and "| 1.00 | +225.0 [" in md
+  # On -y the AUC differences 3800/3150/1575 (s.d. 1144) give 2842 +- 2842: just level.
+  assert md.count("ahead / ahead |") == 3 and "## Differences from fine-tuning" in md
+  assert md.splitlines()[[line.startswith("| -y | hlp | finetune") for line in
+                          md.splitlines()].index(True)].endswith("| ahead / level |")
 
 
 def test_seed_quantities_by_hand():
@@ -169,15 +173,26 @@ def test_bootstrap_edge_cases():
 
 
 def test_difference_and_probability_of_improvement_by_hand():
-  # Resampled means of [0, 1] lie in [0, 1] and of [5, 6] in [5, 6]: the difference in [-6, -4].
-  diff, low, high = figures.bootstrap_difference_ci([0.0, 1.0], [5.0, 6.0])
-  assert diff == -5.0 and -6.0 <= low < diff < high <= -4.0
-  diff, low, high = figures.bootstrap_difference_ci([1.0, 2.0, 3.0], [2.0, 2.0, 2.0])
-  assert diff == 0.0 and low < 0.0 < high
-  assert figures.bootstrap_difference_ci([3.0, 3.0], [1.0, 1.0, 1.0]) == (2.0, 2.0, 2.0)
-  diff, low, high = figures.bootstrap_difference_ci([4.0], [1.0, 2.0])
+  t2, t4 = 4.302652729911275, 2.7764451051977987   # Student's t, 97.5% point, 2 and 4 dof
+  # Welch: [0, 1] against [5, 6], each variance 0.5, so the standard error is sqrt(0.25 + 0.25)
+  # and Welch-Satterthwaite gives 0.25 / (2 * 0.0625) = 2 degrees of freedom.
+  diff, low, high = figures.difference_ci([0.0, 1.0], [5.0, 6.0])
+  assert diff == -5.0 and (low, high) == pytest.approx((-5 - t2 * 0.5 ** 0.5, -5 + t2 * 0.5 ** 0.5))
+  # Paired: differences 800, 850, 900 have s.d. 50, so the standard error is 50 / sqrt(3).
+  diff, low, high = figures.difference_ci([2000.0, 2100.0, 2200.0], [1200.0, 1250.0, 1300.0],
+                                          paired=True)
+  assert diff == 850.0 and (low, high) == pytest.approx((850 - t2 * 50 / 3 ** 0.5,
+                                                         850 + t2 * 50 / 3 ** 0.5))
+  # Welch with one constant sample: the other's variance alone, its n - 1 = 4 dof.
+  diff, low, high = figures.difference_ci([1.0, 2.0, 3.0, 4.0, 5.0], [3.0, 3.0])
+  assert diff == 0.0 and (low, high) == pytest.approx((-t4 * 0.5 ** 0.5, t4 * 0.5 ** 0.5))
+  assert figures.difference_ci([3.0, 3.0], [1.0, 1.0, 1.0]) == (2.0, 2.0, 2.0)
+  assert figures.difference_ci([3.0, 4.0], [1.0, 2.0], paired=True) == (2.0, 2.0, 2.0)
+  diff, low, high = figures.difference_ci([4.0], [1.0, 2.0])
   assert diff == 2.5 and math.isnan(low) and math.isnan(high)
-  assert all(math.isnan(v) for v in figures.bootstrap_difference_ci([], [1.0, 2.0]))
+  assert all(math.isnan(v) for v in figures.difference_ci([], [1.0, 2.0]))
+  with pytest.raises(ValueError, match="paired samples of 2 and 3 values"):
+    figures.difference_ci([1.0, 2.0], [1.0, 2.0, 3.0], paired=True)
   # [1, 2, 3] against [2, 2, 2]: 3 pairs above, 3 tied (half each), 3 below: 4.5 / 9.
   assert figures.probability_of_improvement([1.0, 2.0, 3.0], [2.0, 2.0, 2.0]) == 0.5
   assert figures.probability_of_improvement([1.0, 4.0], [2.0, 3.0, 5.0]) == pytest.approx(2 / 6)
@@ -199,13 +214,21 @@ def test_each_method_is_compared_with_fine_tuning_at_its_anchor_weight():
 
   def curve(method, seed, final):
     return figures.Curve("r", method, "-x", seed, np.array([0.0, 1.0]), np.array([0.0, final]))
+  # Paired by seed: hlp's differences -5, -5 (behind, the interval a point), scratch's +0.5, -0.5
+  # (level: 0 +- 12.7 * 0.5 on 1 dof); mixture holds seeds 1 and 2 where fine-tuning holds 0 and
+  # 1, so it is not paired: 6, 6 against 5, 6 is Welch's 0.5 +- 12.7 * 0.5 on 1 dof.
   rows = figures.differences([curve("hlp", 0, 0.0), curve("hlp", 1, 1.0),
                               curve("finetune", 0, 5.0), curve("finetune", 1, 6.0),
-                              curve("scratch", 0, 5.5), curve("scratch", 1, 5.5)])
-  assert [(r["method"], r["baseline"]) for r in rows] == [("hlp", "finetune"),
-                                                          ("scratch", "finetune")]
-  assert [figures._verdict(r, "final_return") for r in rows] == ["behind", "level"]
-  assert rows[1]["final_return_p_above"] == 0.5 and rows[0]["final_return_p_above"] == 0.0
+                              curve("scratch", 0, 5.5), curve("scratch", 1, 5.5),
+                              curve("mixture", 1, 6.0), curve("mixture", 2, 6.0)])
+  assert [(r["method"], r["baseline"], r["paired"]) for r in rows] == [
+      ("hlp", "finetune", True), ("scratch", "finetune", True), ("mixture", "finetune", False)]
+  assert [figures._verdict(r, "final_return") for r in rows] == ["behind", "level", "level"]
+  assert (rows[0]["final_return_diff"], rows[0]["final_return_diff_ci_low"]) == (-5.0, -5.0)
+  assert [r["final_return_p_above"] for r in rows] == [0.0, 0.5, 0.75]
+  t1 = 12.706204736174707
+  assert (rows[2]["final_return_diff_ci_low"], rows[2]["final_return_diff_ci_high"]) == (
+      pytest.approx(0.5 - t1 * 0.5), pytest.approx(0.5 + t1 * 0.5))
 
 
 def test_baseline_option_compares_with_another_method_and_a_wrong_name_is_one_line(tmp_path,
@@ -224,10 +247,10 @@ def test_baseline_option_compares_with_another_method_and_a_wrong_name_is_one_li
   from hyperjax import cli
   assert cli.main(["figures", "--runs", run, "--out", str(out), "--baseline", "hlp"]) == 0
   md = (out / "results.md").read_text()
-  # Finals 9, 10 against 0, 1: resampled means 9-10 and 0-1, so the difference spans 8 to 10;
-  # the AUCs (a line from 0 to the final) are half the finals.
+  # Finals 9, 10 against 0, 1 for the same seeds: each seed's difference is 9, and its AUC's (a
+  # line from 0 to the final) 4.5.
   assert "## Differences from hlp" in md
-  assert ("| +x | hlp-lora | hlp | 2 / 2 | +9.0 [+8.0, +10.0] | 1.00 | +4.5 [+4.0, +5.0] | "
+  assert ("| +x | hlp-lora | hlp | 2 paired | +9.0 [+9.0, +9.0] | 1.00 | +4.5 [+4.5, +4.5] | "
           "ahead / ahead |") in md
   capsys.readouterr()
   for main, prefix in ((cli.main, ["figures"]), (figures.main, [])):

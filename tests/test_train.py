@@ -461,16 +461,14 @@ def test_sweep_script_ranks_grid_points(tmp_path):
   assert sweep.main(["--grid", "nope=1"]) == 2
   assert sweep.main(["--grid", "actor_anchor=0,1"]) == 2   # transfer's: pretraining has no LLP
   assert table[2].endswith("| - | - |")   # rank 1 is not compared with itself
-  # By hand: finals 10, 12 against 0, 1 and 11, 11; resampled means 10-12 against 0-1 and 11.
+  # By hand: finals 10, 12 (seeds 0, 1) against 0, 1 and 11, 11. Paired by seed, point 3's
+  # differences from point 2 are +1, -1 (0 +- 12.71 on 1 dof), point 1's -10, -11.
   lines = sweep.ranking_table([dict(point=dict(a=p), seed=s, final=f)
                                for p, fs in ((1, (0.0, 1.0)), (2, (10.0, 12.0)), (3, (11.0, 11.0)))
-                               for s, f in enumerate(fs)])
+                               for s, f in reversed(list(enumerate(fs)))])
   assert [line.split(" | ")[1] for line in lines[2:]] == ['{"a": 2}', '{"a": 3}', '{"a": 1}']
-  assert lines[3] == '| 2 | {"a": 3} | 2 | 11.0 ± 0.0 | +0.0 [-1.0, +1.0] | 0.50 |'
-  last = lines[4].split(" | ")
-  assert last[4].startswith("-10.5 [") and last[5] == "0.00 |"
-  low, high = (float(v) for v in last[4][len("-10.5 ["):-1].split(", "))
-  assert -12.0 <= low < -10.5 < high <= -9.0
+  assert lines[3] == '| 2 | {"a": 3} | 2 | 11.0 ± 0.0 | +0.0 [-12.7, +12.7] | 0.50 |'
+  assert lines[4] == '| 3 | {"a": 1} | 2 | 0.5 ± 0.5 | -10.5 [-16.9, -4.1] | 0.00 |'
 
 
 SWEEP_BAD_INPUT = [
