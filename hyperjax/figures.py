@@ -242,8 +242,8 @@ def difference_ci(a, b, paired: bool = False,
   (unequal variances, Welch-Satterthwaite degrees of freedom).
 
   Not a bootstrap: with the few seeds RL runs have, a percentile bootstrap's interval is too
-  narrow (for normal data of 5 values its nominal 95% covers ~83%, of 10 ~91%; this project's
-  simulation, 2026-12-24), while t's holds its level for normal data. Either sample with fewer
+  narrow (for normal data of 5 values its nominal 95% covers ~84%, of 10 ~90%:
+  ``experiments/ci_coverage.py``), while t's holds its level for normal data. Either sample with fewer
   than two values gives (difference, nan, nan); a zero standard error (d, d, d); an empty sample
   nan for all three.
   """
@@ -683,7 +683,7 @@ def results_table(runs: list[str], out_md: str, out_csv: str, threshold: float =
            f"{BOOTSTRAP_RESAMPLES} resamples; n/a with fewer than 2 seeds]; steps to threshold is "
            f"reported as k/n seeds reached; median steps over those that did. With few seeds a "
            f"percentile bootstrap's interval is too narrow (for normal data its nominal 95% "
-           f"covers ~83% with 5 seeds, ~91% with 10): to compare two methods, read the "
+           f"covers ~84% with 5 seeds, ~90% with 10): to compare two methods, read the "
            f"differences below, not whether two of these intervals overlap.", ""]
   if rows:
     lines += ["## Transfer", "",

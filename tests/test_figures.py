@@ -358,3 +358,20 @@ def test_no_runs_raises(tmp_path, capsys):
     figures.make_figures(None, str(tmp_path / "out"), root=str(empty))
   assert figures.main(["--root", str(empty)]) == 2
   assert "no runs found" in capsys.readouterr().err
+
+
+def test_ci_coverage_script_shows_the_bootstrap_too_narrow_for_five_seeds(capsys):
+  """experiments/ci_coverage.py, the source of the results table's caveat: for 5 normal seeds
+  the percentile bootstrap holds the true mean well under 95% of the time, t's interval near it."""
+  import importlib.util
+  path = os.path.join(os.path.dirname(__file__), os.pardir, "experiments", "ci_coverage.py")
+  spec = importlib.util.spec_from_file_location("ci_coverage", path)
+  script = importlib.util.module_from_spec(spec)
+  spec.loader.exec_module(script)
+  boot, t = script.coverage(5, 400)
+  assert boot < 0.9 and 0.92 < t < 0.98, (boot, t)
+  for bad in (["--seeds", "1"], ["--seeds", "five"], ["--samples", "0"]):
+    with pytest.raises(SystemExit) as e:
+      script.main(bad)
+    assert e.value.code == 2
+    assert capsys.readouterr().err.strip().splitlines()[-1].startswith("ci_coverage.py: error: ")
