@@ -243,9 +243,9 @@ def difference_ci(a, b, paired: bool = False,
 
   Not a bootstrap: with the few seeds RL runs have, a percentile bootstrap's interval is too
   narrow (for normal data of 5 values its nominal 95% covers ~84%, of 10 ~90%:
-  ``experiments/ci_coverage.py``), while t's holds its level for normal data. Either sample with fewer
-  than two values gives (difference, nan, nan); a zero standard error (d, d, d); an empty sample
-  nan for all three.
+  ``experiments/ci_coverage.py``), while t's holds its level for normal data. Either sample with
+  fewer than two values gives (difference, nan, nan); a zero standard error (d, d, d); an empty
+  sample nan for all three.
   """
   from scipy import stats
   x, y = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
