@@ -1,9 +1,10 @@
 """How often the results table's 95% intervals hold the true value, for a few seeds.
 
 Draws SAMPLES sets of N per-seed differences from a normal distribution of mean 0 and counts how
-often each interval holds 0: ``hyperjax.figures.bootstrap_mean_ci`` (the percentile bootstrap of
-the per-method table, 9999 resamples) and ``hyperjax.figures.difference_ci`` (Student's t,
-paired, the differences section). A 95% interval should hold it 95% of the time.
+often each interval holds 0: ``hyperjax.figures.bootstrap_mean_ci`` (the percentile bootstrap,
+9999 resamples, of the results table until 2026-12-24) and ``hyperjax.figures.difference_ci``
+(Student's t, paired: the differences section; the table's ``t_mean_ci`` is the same interval).
+A 95% interval should hold it 95% of the time.
 
   python experiments/ci_coverage.py [--seeds 5,10] [--samples 4000]
 """
@@ -46,7 +47,7 @@ def main(argv=None) -> int:
     p.error(f"--seeds: each size must be at least 2, got {args.seeds!r}")
   if args.samples < 1:
     p.error(f"--samples must be positive, got {args.samples}")
-  print("| seeds | percentile bootstrap (figures' table) | Student's t (differences) |")
+  print("| seeds | percentile bootstrap (the table's until 2026-12-24) | Student's t (now) |")
   print("|---:|---:|---:|")
   for n in sizes:
     boot, t = coverage(n, args.samples)

@@ -3,13 +3,14 @@
 - Figure 2 (``figure_pretrain``): LLP pretraining on the source task, eval return vs env steps.
 - Figure 3 (``figure_transfer``): one panel per task direction, one line per transfer method.
 - ``results_table``: final return, AUC, jumpstart and steps-to-threshold per method x direction,
-  each a mean over seeds with a 95% bootstrap confidence interval; then each method's difference
+  each a mean over seeds with a 95% Student-t confidence interval; then each method's difference
   from fine-tuning per direction (``differences``: a Student-t CI of the difference of the means,
   paired by seed, and the probability of improvement), also written as ``differences.csv``.
 
-Curves are mean +- standard error over seeds; the table's intervals are percentile-bootstrap CIs of
-the mean over seeds. ``make_figures`` (CLI: ``python -m hyperjax.figures``) discovers runs under
-``runs/`` and writes everything into ``runs/figures``.
+Curves are mean +- standard error over seeds; the table's intervals are Student-t CIs of the mean
+over seeds (``t_mean_ci``; until 2026-12-24 percentile-bootstrap ones, ``bootstrap_mean_ci``, which
+are too narrow for a few seeds: ``experiments/ci_coverage.py``). ``make_figures`` (CLI: ``python
+-m hyperjax.figures``) discovers runs under ``runs/`` and writes everything into ``runs/figures``.
 """
 
 from __future__ import annotations
@@ -214,25 +215,47 @@ def steps_to_threshold(c: Curve, threshold: float = THRESHOLD) -> float | None:
   return float(c.steps[hit[0]]) if len(hit) else None
 
 
+def _no_interval(values):
+  """(values as an array, the result where no interval can be drawn or None): none gives nan
+  for all three, one value (mean, nan, nan), values that are all equal (v, v, v)."""
+  x = np.asarray(values, dtype=np.float64)
+  if len(x) == 0:
+    return x, (math.nan, math.nan, math.nan)
+  mean = float(np.mean(x))
+  if len(x) < 2:
+    return x, (mean, math.nan, math.nan)
+  return x, ((mean, mean, mean) if np.ptp(x) == 0 else None)
+
+
 def bootstrap_mean_ci(values, level: float = CI_LEVEL, seed: int = 0) -> tuple[float, float, float]:
   """Mean over seeds and its percentile-bootstrap confidence interval (scipy.stats.bootstrap).
 
   Fewer than two values give (mean, nan, nan); values that are all equal give (v, v, v).
   """
   from scipy import stats
-  x = np.asarray(values, dtype=np.float64)
-  if len(x) == 0:
-    return math.nan, math.nan, math.nan
+  x, done = _no_interval(values)
+  if done:
+    return done
   mean = float(np.mean(x))
-  if len(x) < 2:
-    return mean, math.nan, math.nan
-  if np.ptp(x) == 0:
-    return mean, mean, mean
   res = stats.bootstrap((x,), np.mean, confidence_level=level, n_resamples=BOOTSTRAP_RESAMPLES,
                         method="percentile", vectorized=True, rng=np.random.default_rng(seed))
   low, high = float(res.confidence_interval.low), float(res.confidence_interval.high)
   # The percentile interval of a mean always brackets it; guard against round-off anyway.
   return mean, min(low, mean), max(high, mean)
+
+
+def t_mean_ci(values, level: float = CI_LEVEL) -> tuple[float, float, float]:
+  """Mean over seeds and its Student-t confidence interval (mean +- t * s.e., n - 1 degrees of
+  freedom): what the results table reports. Fewer than two values give (mean, nan, nan); values
+  that are all equal give (v, v, v); none, nan for all three."""
+  from scipy import stats
+  x, done = _no_interval(values)
+  if done:
+    return done
+  mean = float(np.mean(x))
+  se = float(np.std(x, ddof=1) / np.sqrt(len(x)))
+  half = float(stats.t.ppf(0.5 + level / 2, len(x) - 1)) * se
+  return mean, mean - half, mean + half
 
 
 def difference_ci(a, b, paired: bool = False,
@@ -251,20 +274,18 @@ def difference_ci(a, b, paired: bool = False,
   x, y = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
   if len(x) == 0 or len(y) == 0:
     return math.nan, math.nan, math.nan
-  if paired and len(x) != len(y):
-    raise ValueError(f"difference_ci: paired samples of {len(x)} and {len(y)} values")
+  if paired:
+    if len(x) != len(y):
+      raise ValueError(f"difference_ci: paired samples of {len(x)} and {len(y)} values")
+    return t_mean_ci(x - y, level)
   diff = float(np.mean(x) - np.mean(y))
   if len(x) < 2 or len(y) < 2:
     return diff, math.nan, math.nan
-  if paired:
-    d = x - y
-    se, dof = float(np.std(d, ddof=1) / np.sqrt(len(d))), len(d) - 1
-  else:
-    vx, vy = np.var(x, ddof=1) / len(x), np.var(y, ddof=1) / len(y)
-    se = float(np.sqrt(vx + vy))
-    dof = (vx + vy) ** 2 / (vx ** 2 / (len(x) - 1) + vy ** 2 / (len(y) - 1)) if se > 0 else 1
+  vx, vy = np.var(x, ddof=1) / len(x), np.var(y, ddof=1) / len(y)
+  se = float(np.sqrt(vx + vy))
   if se == 0:
     return diff, diff, diff
+  dof = (vx + vy) ** 2 / (vx ** 2 / (len(x) - 1) + vy ** 2 / (len(y) - 1))
   half = float(stats.t.ppf(0.5 + level / 2, dof)) * se
   return diff, diff - half, diff + half
 
@@ -552,7 +573,7 @@ def check_baseline(curves: list[Curve], baseline: str) -> None:
 
 def differences(curves: list[Curve], baseline: str = BASELINE) -> list[dict]:
   """One row per direction and method that has a baseline (``baseline_of``): the difference of
-  the mean final return and of the mean AUC over seeds with a 95% bootstrap CI, and the
+  the mean final return and of the mean AUC over seeds with a 95% Student-t CI, and the
   probability that a seed of the method ends above a seed of the baseline.
 
   Where both hold the same seeds (two or more) the difference is paired by seed: seed s of a
@@ -601,10 +622,10 @@ def _fmt_diff(row: dict, name: str) -> str:
 
 def summarize(curves: list[Curve], threshold: float = THRESHOLD) -> dict:
   """Table quantities of one cell (its curves are its seeds): for each of final return, AUC and
-  jumpstart the mean over seeds with a 95% bootstrap CI, and the steps-to-threshold summary."""
+  jumpstart the mean over seeds with a 95% Student-t CI, and the steps-to-threshold summary."""
   row = {"seeds": len(curves)}
   for name, fn in QUANTITIES:
-    mean, low, high = bootstrap_mean_ci([fn(c) for c in curves])
+    mean, low, high = t_mean_ci([fn(c) for c in curves])
     row.update({f"{name}_mean": mean, f"{name}_ci_low": low, f"{name}_ci_high": high})
   hits = [s for s in (steps_to_threshold(c, threshold) for c in curves) if s is not None]
   row["threshold"] = threshold
@@ -643,8 +664,8 @@ def results_table(runs: list[str], out_md: str, out_csv: str, threshold: float =
   per run directory. Per seed: final return = return at the last eval point; AUC = trapezoid area
   under return vs env steps / step span (the mean return over training); jumpstart = return at the
   first eval point; steps to threshold = env steps of the first eval point with return >=
-  ``threshold``. Each of the first three is reported as the mean over seeds with a 95% percentile
-  bootstrap CI; steps to threshold as "k/n seeds reached; median over those k". Then each method
+  ``threshold``. Each of the first three is reported as the mean over seeds with a 95% Student-t
+  CI; steps to threshold as "k/n seeds reached; median over those k". Then each method
   against ``baseline`` (fine-tuning unless said) in each direction (``differences``): is it
   ahead, behind or level?
 
@@ -679,12 +700,10 @@ def results_table(runs: list[str], out_md: str, out_csv: str, threshold: float =
            f"area under eval return vs env steps divided by the step span (the mean return over "
            f"training); **jumpstart** = eval return at the first eval point; **steps to "
            f"threshold** = env steps of the first eval point with return >= {threshold:g}. "
-           f"The first three are the mean over seeds [{ci}: percentile bootstrap of the mean, "
-           f"{BOOTSTRAP_RESAMPLES} resamples; n/a with fewer than 2 seeds]; steps to threshold is "
-           f"reported as k/n seeds reached; median steps over those that did. With few seeds a "
-           f"percentile bootstrap's interval is too narrow (for normal data its nominal 95% "
-           f"covers ~84% with 5 seeds, ~90% with 10): to compare two methods, read the "
-           f"differences below, not whether two of these intervals overlap.", ""]
+           f"The first three are the mean over seeds [{ci}: Student's t, mean +- t * s.e.; n/a "
+           f"with fewer than 2 seeds]; steps to threshold is reported as k/n seeds reached; "
+           f"median steps over those that did. To compare two methods, read the differences "
+           f"below (paired by seed), not whether two of these intervals overlap.", ""]
   if rows:
     lines += ["## Transfer", "",
               f"| direction | method | seeds | final return [{ci}] | "

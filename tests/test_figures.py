@@ -106,7 +106,8 @@ def test_make_figures_writes_pngs_and_table(runs_root, tmp_path):
   assert float(cell["auc_mean"]) == pytest.approx(1100.0)
   for q in ("final_return", "auc", "jumpstart"):
     low, mean, high = (float(cell[f"{q}_{s}"]) for s in ("ci_low", "mean", "ci_high"))
-    assert low <= mean <= high and low < high
+    # Student's t: each quantity's seeds are 100 apart (s.d. 100), 2 dof: +- 4.303 * 100 / sqrt(3).
+    assert (low, high) == pytest.approx((mean - 248.4138, mean + 248.4138)), q
 
   minus_y = results[("transfer", "hlp", "-y")]
   assert minus_y["threshold_reached"] == "2"
@@ -162,6 +163,16 @@ def test_seed_quantities_by_hand():
   assert figures.auc(uneven) == pytest.approx(5.0 / 3.0)
   assert figures.steps_to_threshold(uneven, threshold=2.0) == 1.0
   assert figures.steps_to_threshold(uneven, threshold=2.5) is None
+
+
+def test_t_interval_of_the_mean_by_hand_and_its_edge_cases():
+  mean, low, high = figures.t_mean_ci([1.0, 2.0, 3.0, 10.0])   # s.d. 4.0825, 3 dof: t 3.1824
+  assert mean == 4.0 and (low, high) == pytest.approx((4 - 3.182446 * 4.082483 / 2,
+                                                       4 + 3.182446 * 4.082483 / 2))
+  mean, low, high = figures.t_mean_ci([5.0])
+  assert mean == 5.0 and math.isnan(low) and math.isnan(high)
+  assert figures.t_mean_ci([2.0, 2.0, 2.0]) == (2.0, 2.0, 2.0)
+  assert all(math.isnan(v) for v in figures.t_mean_ci([]))
 
 
 def test_bootstrap_edge_cases():
@@ -361,8 +372,8 @@ def test_no_runs_raises(tmp_path, capsys):
 
 
 def test_ci_coverage_script_shows_the_bootstrap_too_narrow_for_five_seeds(capsys):
-  """experiments/ci_coverage.py, the source of the results table's caveat: for 5 normal seeds
-  the percentile bootstrap holds the true mean well under 95% of the time, t's interval near it."""
+  """experiments/ci_coverage.py, why the results table's intervals are Student's t: for 5 normal
+  seeds the percentile bootstrap holds the true mean well under 95% of the time, t's near it."""
   import importlib.util
   path = os.path.join(os.path.dirname(__file__), os.pardir, "experiments", "ci_coverage.py")
   spec = importlib.util.spec_from_file_location("ci_coverage", path)
