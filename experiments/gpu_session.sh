@@ -11,6 +11,8 @@
 #      preset's 1,024,000 rounded up to whole chunks), one command; both methods' programs
 #      compile together before the first runs. Its command wall-clock is the goal's number.
 #      TR_ARGS="--actor-lr 3e-6 ...": more transfer options (also for stage 1's zero-shot run);
+#      DIRS=-x,-y: these directions only (default all; stage 1's zero-shot run too), so that
+#      one call holds both methods' ten seeds for two directions (20 runs each);
 #      METHODS=hlp: other methods than hlp,finetune (one per call when a weight list of
 #      TR_ARGS="--actor-anchor 0.1,0.2" makes each method's program too long for both in one).
 #      TCAP=290: each method's training time limit in s (stage 1's zero-shot run too), and
@@ -44,7 +46,7 @@ LLP_TGZ=${LLP_TGZ:-gpu-carry/pre.tgz}
 
 transfer() {   # METHODS OUTDIR TIMEOUT
   local t0; t0=$(date +%s)
-  timeout "$3" python -m hyperjax transfer --dir all --method "$1" --llp runs/pre $TR \
+  timeout "$3" python -m hyperjax transfer --dir="${DIRS:-all}" --method "$1" --llp runs/pre $TR \
     --seeds "${SEEDS:-5}" --out "$2" --force --time-limit "$TCAP" --ckpt-every 0 \
     ${TR_ARGS:-} 2>&1 \
     | tee "$OUT/$(basename "$2").log"
