@@ -468,6 +468,32 @@ def test_gpu_session_stage_3_runs_only_the_brax_trainer_asked_for(tmp_path):
   assert results["ours"]["reached"]["env_steps"] == 4300800
 
 
+def test_gpu_session_stage_2_passes_the_directions_asked_for(tmp_path):
+  """experiments/gpu_session.sh 2 hands DIRS to `hyperjax transfer` (all four by default), with
+  the methods, seeds and time limit: a `python` on PATH that records its arguments stands in."""
+  fake = tmp_path / "bin"
+  fake.mkdir()
+  (fake / "python").write_text('#!/bin/sh\necho "$*" >> "$ARGS_LOG"\n')
+  (fake / "python").chmod(0o755)
+
+  def transfer_args(**extra):
+    log = tmp_path / f"args-{len(extra)}.log"
+    env = dict(os.environ, OUT=str(tmp_path / "out"), ARGS_LOG=str(log), LLP_TGZ="none.tgz",
+               METHODS="hlp,finetune", SEEDS="10", TCAP="290",
+               PATH=str(fake) + os.pathsep + os.environ.get("PATH", ""), **extra)
+    proc = subprocess.run(["bash", os.path.join(REPO, "experiments", "gpu_session.sh"), "2"],
+                          cwd=tmp_path, env=env, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    calls = [c.split() for c in log.read_text().splitlines() if "hyperjax transfer" in c]
+    assert len(calls) == 1, log.read_text()
+    return calls[0]
+
+  args = transfer_args()
+  assert "--dir=all" in args and args[args.index("--method") + 1] == "hlp,finetune"
+  assert args[args.index("--seeds") + 1] == "10" and args[args.index("--time-limit") + 1] == "290"
+  assert "--dir=-x,-y" in transfer_args(DIRS="-x,-y")
+
+
 def test_xla_probe_tiny_one_row_per_setting_and_seed_count_and_failures_shown(tmp_path):
   """experiments/xla_probe.sh at CPU scale: a fresh process per XLA_FLAGS setting (a setting
   XLA rejects becomes a "failed" row, not a crash), then the extra seed counts with the first,
