@@ -796,9 +796,10 @@ def make_figures(runs: list[str] | None = None, out_dir: str = os.path.join("run
     raise ValueError(f"no runs found under {where.rstrip('/')}/: run `make pretrain` first")
   pretrain = [r.path for r in loaded if r.kind == "pretrain"]
   transfer = [r.path for r in loaded if r.kind != "pretrain"]
+  curves = _transfer_curves(loaded)
   if baseline is not None:
-    check_baseline(_transfer_curves(loaded), baseline)
-  apart = sorted({_split_label(c.method)[0] for c in _transfer_curves(loaded)} - {""})
+    check_baseline(curves, baseline)
+  apart = sorted({_split_label(c.method)[0] for c in curves} - {""})
   if apart:
     print(f"figures: note: {', '.join(apart)} hold the same seeds of a method: its curves are "
           f"kept apart by run, labelled 'RUN{RUN_SEP}METHOD'")
