@@ -23,9 +23,10 @@ if "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
 # 2026-12-14), and the whole suite in ~10 min instead of ~12.5. jaxlib 0.11.2 no longer has the
 # option, and XLA aborts on an unknown flag: one short process tries it first, and the answer is
 # passed on to the processes started from here. Tests marked ``fusion_emitters`` run in a
-# process of their own without it: they assert that programs of different structure computing
-# the same thing (the host loop and the single call, training with and without staggered
-# evaluation) agree bitwise, which XLA's default emitters give and the older ones do not.
+# process of their own without it (one for all such tests of a file): they assert that programs
+# of different structure computing the same thing (the host loop and the single call, training
+# with and without staggered evaluation) agree bitwise, which XLA's default emitters give and
+# the older ones do not.
 LEGACY_EMITTERS_FLAG = "--xla_cpu_use_fusion_emitters=false"
 FUSION_EMITTERS_ENV = "HYPERJAX_TEST_FUSION_EMITTERS"   # "1" in such a test's own process
 _LEGACY_KNOWN_ENV = "HYPERJAX_TEST_LEGACY_EMITTERS_KNOWN"
@@ -78,20 +79,67 @@ def pytest_configure(config):
                           "default CPU emitters (see tests/conftest.py)")
 
 
+_FUSION_REPORT_ENV = "HYPERJAX_TEST_FUSION_REPORT"   # where such a process writes its outcomes
+_fusion_outcomes = {}   # nodeid -> (passed, what failed), from the fresh process
+
+
+def _run_fusion_emitters_tests(item):
+  """One fresh pytest process without the older emitters for this session's ``fusion_emitters``
+  tests in ``item``'s file that have not run yet (each process costs ~3 s of start-up and
+  collection before its first test); records each test's outcome in ``_fusion_outcomes``."""
+  import json
+  import tempfile
+  nodeids = [i.nodeid for i in item.session.items if i.path == item.path
+             and i.get_closest_marker("fusion_emitters") and i.nodeid not in _fusion_outcomes]
+  with tempfile.TemporaryDirectory() as tmp:
+    report = os.path.join(tmp, "outcomes.jsonl")
+    env = dict(os.environ, XLA_FLAGS=" ".join(_flags),
+               **{FUSION_EMITTERS_ENV: "1", _FUSION_REPORT_ENV: report})
+    proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                           *nodeids], cwd=str(item.config.rootpath), env=env,
+                          capture_output=True, text=True)
+    phases = {}
+    if os.path.exists(report):
+      with open(report) as f:
+        for line in f:
+          r = json.loads(line)
+          phases.setdefault(r["nodeid"], []).append(r)
+  output = f"{proc.stdout[-6000:]}{proc.stderr[-2000:]}"
+  for nodeid in nodeids:
+    got = phases.get(nodeid, [])
+    failed = [r["longrepr"] for r in got if r["outcome"] == "failed"]
+    if failed:
+      _fusion_outcomes[nodeid] = (False, "\n".join(failed))
+    elif not any(r["when"] == "call" for r in got):
+      _fusion_outcomes[nodeid] = (False, f"no result (exit {proc.returncode}):\n{output}")
+    else:
+      _fusion_outcomes[nodeid] = (True, None)
+
+
 @pytest.hookimpl(tryfirst=True)
 def pytest_pyfunc_call(pyfuncitem):
   """A ``fusion_emitters`` test, where this process compiles with the older emitters: run it
-  again in a fresh pytest process without them, and pass or fail with it."""
+  again in a fresh pytest process without them, and pass or fail with it. The first such test
+  of a file runs all of them there in one process (``_run_fusion_emitters_tests``)."""
   if not (_legacy and pyfuncitem.get_closest_marker("fusion_emitters")):
     return None
-  env = dict(os.environ, XLA_FLAGS=" ".join(_flags), **{FUSION_EMITTERS_ENV: "1"})
-  proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
-                         pyfuncitem.nodeid], cwd=str(pyfuncitem.config.rootpath), env=env,
-                        capture_output=True, text=True)
-  if proc.returncode != 0:
-    pytest.fail(f"in its own process with XLA's fusion emitters:\n{proc.stdout[-6000:]}"
-                f"{proc.stderr[-2000:]}", pytrace=False)
+  if pyfuncitem.nodeid not in _fusion_outcomes:
+    _run_fusion_emitters_tests(pyfuncitem)
+  passed, failure = _fusion_outcomes[pyfuncitem.nodeid]
+  if not passed:
+    pytest.fail(f"in its own process with XLA's fusion emitters:\n{failure}", pytrace=False)
   return True
+
+
+def pytest_runtest_logreport(report):
+  """In the fresh process of ``_run_fusion_emitters_tests``: each phase's outcome, for the
+  process that started it."""
+  path = os.environ.get(_FUSION_REPORT_ENV)
+  if path and os.environ.get(FUSION_EMITTERS_ENV) == "1":
+    import json
+    with open(path, "a") as f:
+      f.write(json.dumps(dict(nodeid=report.nodeid, when=report.when, outcome=report.outcome,
+                              longrepr=str(report.longrepr) if report.failed else None)) + "\n")
 
 
 # The files whose tests cost the most start first, so that none of them is left running alone at

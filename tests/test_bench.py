@@ -328,10 +328,11 @@ def test_compile_probe_times_the_cli_programs_and_applies_overrides():
   assert bad.returncode != 0   # no abbreviations: --batch is not --batch-size
   assert bad.stderr.strip().splitlines()[-1] == (
       "compile_probe.py: error: unrecognized arguments: --batch 1")
-  invalid = _run("compile_probe.py", "--preset", "smoke", "--batch-size", "0", timeout=120)
-  assert invalid.returncode != 0
-  assert invalid.stderr.strip().splitlines()[-1] == (
-      "compile_probe.py: batch_size must be positive, got 0")
+  # Its own messages end the process with them (SystemExit): checked in this process, without the
+  # ~3 s of CPU that starting another costs.
+  with pytest.raises(SystemExit) as invalid:
+    _experiment_module("compile_probe").main(["--preset", "smoke", "--batch-size", "0"])
+  assert str(invalid.value) == "compile_probe.py: batch_size must be positive, got 0"
 
 
 def test_compile_probe_lower_only_times_each_of_the_four_programs():
@@ -356,11 +357,19 @@ def test_episode_ends_names_the_side_of_the_healthy_range_and_summarises():
                                   full_length=1, mean_return_full=2500.0, below=1, above=1)
 
 
-def test_episode_ends_on_a_point_run_and_its_errors(tmp_path):
+@pytest.fixture(scope="module")
+def point_llp(tmp_path_factory):
+  """A smoke pretrain run on the point task (seed 0, 6,400 env steps): the run that the
+  episode-ends, perturb-LLP and critic-gradients tests read (none of them writes into it)."""
   from hyperjax.cli import main
-  run = tmp_path / "pre"
+  run = str(tmp_path_factory.mktemp("point_llp") / "pre")
   assert main(["pretrain", "--preset", "smoke", "--env", "point", "--steps", "6400", "--out",
-               str(run), "--quiet"]) == 0
+               run, "--quiet"]) == 0
+  return run
+
+
+def test_episode_ends_on_a_point_run_and_its_errors(point_llp):
+  run = point_llp
   ee = _experiment_module("episode_ends")
   rows = ee.episode_ends(str(run), 3)
   # the point mass never terminates: every episode runs the smoke preset's 100 steps
@@ -376,10 +385,11 @@ def test_gpu_tune_tiny_runs_variants_then_combines_the_ones_above_the_reference(
   """experiments/gpu_tune.sh at CPU scale: a table row per variant, and COMBINE's pick (the base
   never counts; REF below every run keeps them all) with the flags it ran. EXTRA's --seeds wins
   over the script's own --seeds 1 (it came last until the sixteenth session, and a GPU call
-  meant for 4 seeds ran one)."""
+  meant for 4 seeds ran one). COMPILE_CACHE names the session's compilation cache: the three
+  runs train the same program (gamma is traced), which then compiles once."""
   env = dict(os.environ, JAX_PLATFORMS="cpu", PYTHONWARNINGS="ignore", TINY="1", CAP="3",
              OUT=str(tmp_path / "out"), VARIANTS="A-base F-gamma97", COMBINE="1", REF="-1e9",
-             EXTRA="--seeds 2",
+             EXTRA="--seeds 2", COMPILE_CACHE=os.environ["JAX_COMPILATION_CACHE_DIR"],
              PATH=os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", ""))
   work = tmp_path / "work"
   work.mkdir()
@@ -698,9 +708,10 @@ def test_compile_probe_trace_sums_scopes_and_its_compile_cache_serves_the_next(t
   assert any(e.startswith("jit_one_chunk-") for e in entries) and again == entries
   assert first["eval_return"] == second["eval_return"]   # the same program, the same numbers
   (tmp_path / "file").write_text("x")
-  bad = _run("compile_probe.py", "--preset", "smoke", "--compile-cache", str(tmp_path / "file"),
-             timeout=60)
-  assert bad.returncode != 0 and bad.stderr.strip().splitlines()[-1] == (
+  probe = _experiment_module("compile_probe")   # its own errors: SystemExit, in this process
+  with pytest.raises(SystemExit) as bad:
+    probe.main(["--preset", "smoke", "--compile-cache", str(tmp_path / "file")])
+  assert str(bad.value) == (
       f"compile_probe.py: --compile-cache {tmp_path / 'file'} exists and is not a directory")
   summary = json.loads((tmp_path / "trace" / "summary.json").read_text())
   assert summary["iterations"] == 100 and summary["kernels"] > 0
@@ -715,10 +726,11 @@ def test_compile_probe_trace_sums_scopes_and_its_compile_cache_serves_the_next(t
   assert "| scope | kernels / iter |" in proc.stderr
   again = _run("trace_summary.py", str(tmp_path / "trace"), "--iterations", "100", timeout=120)
   assert again.returncode == 0 and "| critic_grad |" in again.stdout
-  long_chunk = _run("compile_probe.py", "--preset", "smoke", "--env", "point", "--eval-every",
-                    "32000", "--trace", str(tmp_path / "t2"), timeout=120)
-  assert long_chunk.returncode != 0 and not (tmp_path / "t2").exists()
-  assert long_chunk.stderr.strip().splitlines()[-1].startswith(
+  with pytest.raises(SystemExit) as long_chunk:
+    probe.main(["--preset", "smoke", "--env", "point", "--eval-every", "32000", "--trace",
+                str(tmp_path / "t2")])
+  assert not (tmp_path / "t2").exists()
+  assert str(long_chunk.value).startswith(
       "compile_probe.py: --trace profiles one chunk, and this one has 1000 iterations")
   missing = _run("trace_summary.py", str(tmp_path / "nothing"), timeout=60)
   assert missing.returncode != 0
@@ -746,11 +758,9 @@ def test_perturb_llp_moves_by_the_given_sizes_with_or_without_the_signs():
   assert rows == [dict(move="a", returns=[3.0, 5.0], lengths=[3, 5], gaps=[2.0, 2.0])]
 
 
-def test_perturb_llp_on_a_point_run_and_its_errors(tmp_path, capsys):
+def test_perturb_llp_on_a_point_run_and_its_errors(point_llp, tmp_path, capsys):
   from hyperjax.cli import main
-  run, fine = str(tmp_path / "pre"), str(tmp_path / "fine")
-  assert main(["pretrain", "--preset", "smoke", "--env", "point", "--steps", "6400", "--out",
-               run, "--quiet"]) == 0
+  run, fine = point_llp, str(tmp_path / "fine")
   assert main(["transfer", "--preset", "smoke", "--llp", run, "--dir", "+x", "--method",
                "finetune", "--steps", "6400", "--out", fine, "--quiet"]) == 0
   other = str(tmp_path / "other")   # another LLP (seed 1), which `fine` did not start from
@@ -820,11 +830,9 @@ def test_critic_gradients_cosine_and_action_gradients_against_finite_differences
   assert not np.allclose(grads[0], grads[1])   # each critic its own gradient
 
 
-def test_critic_gradients_on_a_point_run_and_its_errors(tmp_path, capsys):
+def test_critic_gradients_on_a_point_run_and_its_errors(point_llp, tmp_path, capsys):
   from hyperjax.cli import main
-  run, fine = str(tmp_path / "pre"), str(tmp_path / "fine")
-  assert main(["pretrain", "--preset", "smoke", "--env", "point", "--steps", "6400", "--out",
-               run, "--quiet"]) == 0
+  run, fine = point_llp, str(tmp_path / "fine")
   assert main(["transfer", "--preset", "smoke", "--llp", run, "--dir", "+x", "--method",
                "finetune", "--steps", "9600", "--critic-warmup-steps", "3200", "--out", fine,
                "--quiet"]) == 0

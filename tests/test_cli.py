@@ -32,18 +32,25 @@ POINT = ("--preset", "smoke", "--env", "point")
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
-def cli_env() -> dict:
-  """The test process's env (conftest's JAX_PLATFORMS=cpu and fast-compile XLA_FLAGS) + the repo."""
+def cli_env(long_run=False) -> dict:
+  """The test process's env (conftest's JAX_PLATFORMS=cpu and fast-compile XLA_FLAGS) + the repo.
+  ``long_run``: XLA's backend optimisation level 1 instead (conftest's ``long_run_options``), for
+  the 2-seed smoke pretrain runs of ``workspace``, whose code then runs ~4x faster: a warm-cache
+  run took 12.4 s of CPU against 17.0 s (this project's 2-core CPU, 2026-12-24)."""
   env = dict(os.environ)
   env["PYTHONPATH"] = os.pathsep.join(p for p in (REPO, env.get("PYTHONPATH")) if p)
   env["JAX_PLATFORMS"] = "cpu"
   assert "xla_backend_optimization_level" in env.get("XLA_FLAGS", "")
+  if long_run:
+    env["XLA_FLAGS"] = " ".join([f for f in env["XLA_FLAGS"].split()
+                                 if not f.startswith("--xla_backend_optimization_level")]
+                                + ["--xla_backend_optimization_level=1"])
   return env
 
 
-def run_cli(args, cwd, timeout=600) -> subprocess.CompletedProcess:
+def run_cli(args, cwd, timeout=600, long_run=False) -> subprocess.CompletedProcess:
   return subprocess.run([sys.executable, "-m", "hyperjax", *map(str, args)], cwd=str(cwd),
-                        env=cli_env(), capture_output=True, text=True, timeout=timeout)
+                        env=cli_env(long_run), capture_output=True, text=True, timeout=timeout)
 
 
 def assert_ok(proc):
@@ -130,7 +137,7 @@ def workspace(tmp_path_factory):
   """A folder with ``runs/p``: a 2-seed smoke pretrain of the point mass (the LLP of the tests)."""
   root = tmp_path_factory.mktemp("workspace")
   proc = run_cli(["pretrain", *POINT, "--seeds", 2, "--out", "runs/p", "--compile-cache",
-                  root.parent / f"{root.name}-xla-cache"], cwd=root)
+                  root.parent / f"{root.name}-xla-cache"], cwd=root, long_run=True)
   assert_ok(proc)
   (root / "pretrain.out").write_text(proc.stdout + proc.stderr)
   return root
@@ -149,7 +156,7 @@ def test_compile_cache_is_filled_and_a_cached_run_gives_the_same_rows(workspace,
   entries = os.listdir(cache)
   assert entries, "the first run left no compiled programs in --compile-cache"
   proc = run_cli(["pretrain", *POINT, "--seeds", 2, "--out", tmp_path / "again",
-                  "--compile-cache", cache], cwd=tmp_path)
+                  "--compile-cache", cache], cwd=tmp_path, long_run=True)
   assert_ok(proc)
   drop_wall = lambda rows: [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
   assert drop_wall(read_rows(tmp_path / "again")[1]) == drop_wall(
@@ -173,22 +180,43 @@ def test_compile_cache_default_is_the_user_cache_unless_a_setting_names_one(tmp_
   assert compile_cache_dir("/d", {"HYPERJAX_COMPILE_CACHE": "/h"}) == "/d"
 
 
-def test_compile_cache_is_on_by_default_in_the_user_cache_and_off_writes_none(tmp_path):
-  """With no setting, a run fills $XDG_CACHE_HOME/hyperjax/jax; with --compile-cache off and
-  JAX's own $JAX_COMPILATION_CACHE_DIR set, nothing is written there."""
+def _cache_env(tmp):
+  """cli_env() with no compilation cache named, user caches under ``tmp``/xdg."""
   env = {k: v for k, v in cli_env().items()
          if k not in ("JAX_COMPILATION_CACHE_DIR", "HYPERJAX_COMPILE_CACHE")}
-  env.update(XDG_CACHE_HOME=str(tmp_path / "xdg"), JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0")
+  env.update(XDG_CACHE_HOME=str(tmp / "xdg"), JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0")
+  return env
+
+
+@pytest.fixture(scope="module")
+def cache_off_run(tmp_path_factory):
+  """One cold run for two tests: ``pretrain --compile-cache off --deterministic`` (point task,
+  6,400 env steps) in an empty folder, with JAX's own $JAX_COMPILATION_CACHE_DIR set to
+  ``jax-own`` there and no other cache named. Each option alone compiles every program anew (the
+  deterministic-ops flag is part of the cache key), so one run serves both: ``(proc, folder,
+  XLA_FLAGS before)``."""
+  tmp = tmp_path_factory.mktemp("cache_off")
+  env = dict(_cache_env(tmp), JAX_COMPILATION_CACHE_DIR=str(tmp / "jax-own"))
+  proc = subprocess.run([sys.executable, "-m", "hyperjax", "pretrain", *POINT, "--steps", "6400",
+                         "--out", "r", "--quiet", "--compile-cache", "off", "--deterministic"],
+                        cwd=str(tmp), env=env, capture_output=True, text=True, timeout=600)
+  return proc, tmp, env.get("XLA_FLAGS", "")
+
+
+def test_compile_cache_is_on_by_default_in_the_user_cache_and_off_writes_none(tmp_path,
+                                                                              cache_off_run):
+  """With no setting, a run fills $XDG_CACHE_HOME/hyperjax/jax; with --compile-cache off and
+  JAX's own $JAX_COMPILATION_CACHE_DIR set, nothing is written there."""
+  env = _cache_env(tmp_path)
   args = [sys.executable, "-m", "hyperjax", "pretrain", *POINT, "--steps", "6400"]
   proc = subprocess.run(args + ["--out", str(tmp_path / "a")], env=env, capture_output=True,
                         text=True, timeout=300)
   assert_ok(proc)
   assert os.listdir(tmp_path / "xdg" / "hyperjax" / "jax")
-  env["JAX_COMPILATION_CACHE_DIR"] = str(tmp_path / "jax-own")
-  proc = subprocess.run(args + ["--out", str(tmp_path / "b"), "--compile-cache", "off"], env=env,
-                        capture_output=True, text=True, timeout=300)
+  proc, off, _ = cache_off_run
   assert_ok(proc)
-  assert not os.path.exists(tmp_path / "jax-own") or not os.listdir(tmp_path / "jax-own")
+  assert os.path.isdir(off / "r" / "llp")   # it ran to the end
+  assert not os.path.exists(off / "jax-own") or not os.listdir(off / "jax-own")
 
 
 def test_target_return_stops_the_run_after_the_chunk_that_reached_it(workspace, tmp_path):
@@ -196,7 +224,7 @@ def test_target_return_stops_the_run_after_the_chunk_that_reached_it(workspace, 
   rows are the full run's first rows, and the final evaluation is at chunk 1's end."""
   cache = workspace.parent / f"{workspace.name}-xla-cache"
   proc = run_cli(["pretrain", *POINT, "--seeds", 2, "--out", tmp_path / "t", "--compile-cache",
-                  cache, "--target-return", "-1000"], cwd=tmp_path)
+                  cache, "--target-return", "-1000"], cwd=tmp_path, long_run=True)
   assert_ok(proc)
   assert re.search(r"\[pretrain\] target return -1000 reached: mean eval return -?[\d.]+ at "
                    r"3\.2k env steps, known after [\d.]+s; stopping at 6\.4k env steps", proc.stdout)
@@ -207,14 +235,10 @@ def test_target_return_stops_the_run_after_the_chunk_that_reached_it(workspace, 
   assert os.path.isdir(tmp_path / "t" / "llp")
 
 
-def test_deterministic_adds_xlas_flag_and_keeps_the_users_flags(tmp_path):
+def test_deterministic_adds_xlas_flag_and_keeps_the_users_flags(cache_off_run):
   """--deterministic puts XLA's deterministic-ops flag into XLA_FLAGS before JAX starts (the
   run's config.json records the flags it ran with), next to the flags already set."""
-  env = cli_env()
-  before = env.get("XLA_FLAGS", "")
-  proc = subprocess.run([sys.executable, "-m", "hyperjax", "pretrain", *POINT, "--steps", "6400",
-                         "--out", "r", "--quiet", "--deterministic"], cwd=str(tmp_path), env=env,
-                        capture_output=True, text=True, timeout=600)
+  proc, tmp_path, before = cache_off_run
   assert_ok(proc)
   flags = json.loads((tmp_path / "r" / "config.json").read_text())["environment"]["xla_flags"]
   # in-process CLI runs of other tests may have added the fast-compile flag to this process's env

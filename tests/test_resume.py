@@ -18,16 +18,26 @@ from hyperjax import checkpoint, runio
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 ARGS = ["pretrain", "--preset", "smoke", "--env", "point", "--steps", "32000", "--ckpt-every", "1",
         "--quiet"]
+# ARGS train for 10 chunks: those runs (the reference, the killed one and its resume, all three
+# with the same flags; the divergence test's, which compiles the same programs) compile at XLA's
+# backend optimisation level 1, not the suite's 0 (see tests/conftest.py), as its code runs ~4x
+# faster: a warm-cache run of ARGS took 13.3 s of CPU against 24.1 s (this project's 2-core CPU,
+# 2026-12-24).
+LONG_RUN_LEVEL = "--xla_backend_optimization_level=1"
 
 
-def _env():
+def _env(long_run=False):
   env = dict(os.environ, PYTHONPATH=REPO, JAX_PLATFORMS="cpu")
+  if long_run:
+    flags = [f for f in env.get("XLA_FLAGS", "").split()
+             if not f.startswith("--xla_backend_optimization_level")]
+    env["XLA_FLAGS"] = " ".join(flags + [LONG_RUN_LEVEL])
   return env
 
 
-def _cli(args, cwd, **kw):
-  return subprocess.run([sys.executable, "-m", "hyperjax", *args], cwd=cwd, env=_env(),
-                        capture_output=True, text=True, timeout=600, **kw)
+def _cli(args, cwd, long_run=False, **kw):
+  return subprocess.run([sys.executable, "-m", "hyperjax", *args], cwd=cwd,
+                        env=_env(long_run), capture_output=True, text=True, timeout=600, **kw)
 
 
 def _rows_without_wall(run_dir):
@@ -39,15 +49,15 @@ def _rows_without_wall(run_dir):
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
   cwd = tmp_path_factory.mktemp("ref")
-  out = _cli(ARGS + ["--out", "ref"], cwd)
+  out = _cli(ARGS + ["--out", "ref"], cwd, long_run=True)
   assert out.returncode == 0, out.stderr
   return cwd / "ref"
 
 
-def _kill_when(cwd, name, ready, args=ARGS):
+def _kill_when(cwd, name, ready, args=ARGS, long_run=False):
   """Starts ``hyperjax *args --out name`` in ``cwd`` and SIGKILLs it once ``ready(run_dir)``."""
   proc = subprocess.Popen([sys.executable, "-m", "hyperjax", *args, "--out", name], cwd=cwd,
-                          env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+                          env=_env(long_run), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
   deadline = time.time() + 300
   while time.time() < deadline and proc.poll() is None and not ready(cwd / name):
     time.sleep(0.05)
@@ -67,12 +77,12 @@ def test_kill_and_resume_matches_uninterrupted_run(reference, tmp_path, moment):
     ready = lambda run: "chunk-000002" in _ckpts(run)
   elif moment == "mid_checkpoint_write":
     ready = lambda run: any(c.endswith(".tmp") for c in _ckpts(run)) and len(_ckpts(run)) >= 2
-  _kill_when(tmp_path, "run", ready)
+  _kill_when(tmp_path, "run", ready, long_run=True)
   run = tmp_path / "run"
   assert not (run / "llp").exists()
   if (run / "metrics.csv").exists():
     runio.read_metrics(str(run / "metrics.csv"))   # loadable after the kill, torn row or not
-  out = _cli(["pretrain", "--resume", str(run), "--quiet"], tmp_path)
+  out = _cli(["pretrain", "--resume", str(run), "--quiet"], tmp_path, long_run=True)
   assert out.returncode == 0, out.stderr
   assert _rows_without_wall(run) == _rows_without_wall(reference)
   _, ref = checkpoint.load_llp(str(reference))
@@ -193,7 +203,7 @@ def test_torn_last_row_is_dropped(tmp_path):
 def test_divergence_stops_with_one_line_and_keeps_last_good_checkpoint(tmp_path):
   out = _cli(["pretrain", "--preset", "smoke", "--env", "point", "--steps", "32000",
               "--ckpt-every", "1", "--critic-lr", "1e30", "--actor-lr", "1e30", "--quiet",
-              "--out", "div"], tmp_path)
+              "--out", "div"], tmp_path, long_run=True)   # ARGS' programs: the rates are traced
   assert out.returncode == 3, out.stderr
   lines = [l for l in out.stderr.splitlines() if l.startswith("hyperjax:")]
   assert len(lines) == 1 and "non-finite" in lines[0] and "env step" in lines[0], out.stderr

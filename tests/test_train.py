@@ -291,14 +291,17 @@ def test_chunk_is_traced_once():
   chex.clear_trace_counter()
 
 
-def test_vmap_over_traced_hyperparameters_is_one_program(long_run_jit):
+def test_vmap_over_traced_hyperparameters_is_one_program():
+  # The program of test_vmapped_seeds_match_single_runs_and_differ's pair (the rates are traced),
+  # which the compilation cache then holds: this test took 11.3 s of CPU so, against 18.5 s
+  # compiling it at level 1 (long_run_jit) to run faster (this project's 2-core CPU, 2026-12-24).
   cfg, env, policy = _setup(steps=9_600)
   trainer = make_train(cfg, env, policy)
   lrs = [1e-4, 3e-3]
   hps = stack_hparams([cfg.hparams().replace(actor_lr=jnp.float32(lr), critic_lr=jnp.float32(lr))
                        for lr in lrs])
   keys = jnp.stack([jax.random.PRNGKey(0)] * 2)
-  train = long_run_jit(jax.vmap(trainer.train, in_axes=(0, 0, None)))
+  train = jax.jit(jax.vmap(trainer.train, in_axes=(0, 0, None)))
   state, metrics = train(keys, hps, {})
   assert train._cache_size() == 1
   # Same seed, different learning rates: different critics.
