@@ -56,6 +56,13 @@ if "JAX_COMPILATION_CACHE_DIR" not in os.environ:
 
 
 LONG_RUN_OPTIONS = {"xla_backend_optimization_level": 1}
+# The same as XLA_FLAGS, for a CLI process that trains for long (the ``long_run`` runs of
+# test_cli.py and test_resume.py): the suite's flags with LONG_RUN_OPTIONS' values in place.
+LONG_RUN_XLA_FLAGS_ENV = "HYPERJAX_TEST_LONG_RUN_XLA_FLAGS"
+os.environ[LONG_RUN_XLA_FLAGS_ENV] = " ".join(
+    [f for f in os.environ["XLA_FLAGS"].split()
+     if f.lstrip("-").split("=")[0] not in LONG_RUN_OPTIONS]
+    + [f"--{name}={value}" for name, value in LONG_RUN_OPTIONS.items()])
 
 
 @pytest.fixture(scope="session")

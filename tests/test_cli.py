@@ -42,9 +42,7 @@ def cli_env(long_run=False) -> dict:
   env["JAX_PLATFORMS"] = "cpu"
   assert "xla_backend_optimization_level" in env.get("XLA_FLAGS", "")
   if long_run:
-    env["XLA_FLAGS"] = " ".join([f for f in env["XLA_FLAGS"].split()
-                                 if not f.startswith("--xla_backend_optimization_level")]
-                                + ["--xla_backend_optimization_level=1"])
+    env["XLA_FLAGS"] = env["HYPERJAX_TEST_LONG_RUN_XLA_FLAGS"]   # set by tests/conftest.py
   return env
 
 

@@ -23,15 +23,12 @@ ARGS = ["pretrain", "--preset", "smoke", "--env", "point", "--steps", "32000", "
 # backend optimisation level 1, not the suite's 0 (see tests/conftest.py), as its code runs ~4x
 # faster: a warm-cache run of ARGS took 13.3 s of CPU against 24.1 s (this project's 2-core CPU,
 # 2026-12-24).
-LONG_RUN_LEVEL = "--xla_backend_optimization_level=1"
 
 
 def _env(long_run=False):
   env = dict(os.environ, PYTHONPATH=REPO, JAX_PLATFORMS="cpu")
   if long_run:
-    flags = [f for f in env.get("XLA_FLAGS", "").split()
-             if not f.startswith("--xla_backend_optimization_level")]
-    env["XLA_FLAGS"] = " ".join(flags + [LONG_RUN_LEVEL])
+    env["XLA_FLAGS"] = env["HYPERJAX_TEST_LONG_RUN_XLA_FLAGS"]   # set by tests/conftest.py
   return env
 
 
