@@ -487,8 +487,10 @@ def figure_transfer(runs: list[str], out_png: str) -> str:
         else:
           _plot_band(ax, cell, colors[method], labels[method])
       ax.set_title(_direction_title(direction))
-      _format_axes(ax)
     for i, ax in enumerate(axes.flat):
+      # Only once every panel holds its lines: set_xlim turns the shared x-axis's autoscaling
+      # off, so a first panel with only a zero-shot line (axhline: no x data) would fix it at 0-1.
+      _format_axes(ax)
       if i >= len(directions):
         ax.set_visible(False)
       elif i + ncols >= len(directions):   # nothing below it: it shows the step ticks

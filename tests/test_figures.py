@@ -386,3 +386,24 @@ def test_ci_coverage_script_shows_the_bootstrap_too_narrow_for_five_seeds(capsys
       script.main(bad)
     assert e.value.code == 2
     assert capsys.readouterr().err.strip().splitlines()[-1].startswith("ci_coverage.py: error: ")
+
+
+def test_transfer_panels_span_the_steps_when_the_first_panel_holds_only_zeroshot(tmp_path,
+                                                                                    monkeypatch):
+  """A run of -x only beside a zero-shot run of all directions (the forty-eighth GPU session's
+  figure): every panel's x-axis reaches the last env step, not the 0-1 that the +x panel's
+  zero-shot line alone (an axhline, no x data) gave the shared axis."""
+  import matplotlib.pyplot as plt
+  write_run(str(tmp_path / "tr"), "transfer",
+            [row("hlp", "-x", s, t, r) for s in range(2) for t, r in zip(STEPS, (0.0, 1e3, 2e3))])
+  write_run(str(tmp_path / "zs"), "transfer",
+            [row("zeroshot", d, 0, 0, 300.0) for d in ("+x", "-x")])
+  kept = []
+  monkeypatch.setattr(plt, "close", kept.append)
+  figures.figure_transfer([str(tmp_path / "tr"), str(tmp_path / "zs")], str(tmp_path / "f.png"))
+  (fig,) = kept
+  panels = [ax for ax in fig.axes if ax.get_visible() and ax.get_title()]
+  assert [ax.get_title() for ax in panels] == ["direction +x", "direction -x"]
+  for ax in panels:
+    left, right = ax.get_xlim()
+    assert left == 0 and right >= STEPS[-1], (ax.get_title(), left, right)
