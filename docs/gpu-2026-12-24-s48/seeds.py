@@ -1,0 +1,120 @@
+"""The forty-eighth GPU session's rows (BENCHMARKS.md, "Forty-eighth GPU session"), from the raw
+files here: `python docs/gpu-2026-12-24-s48/seeds.py` prints
+- each transfer run of calls 1 and 2 (no anchor, ten seeds, 2.06M env steps, -x and -y): its eval
+  return at its start (16.4k env steps), at the first trained evaluation (144.4k), at 1.04M and at
+  its end (2.06M), its lowest trained one and its final task velocity; per method, the mean of the
+  20 runs at those points and how many of the runs that start above 2,500 end below their start
+  (the forty-first session's seeds.py prints these rows);
+- per method, how many runs end moving along their direction and how many gain from 1.04M to
+  2.06M;
+- per direction and method: the ten seeds' mean at 1.04M and at 2.06M, seeds 0-4 and 5-9 at
+  2.06M, the forty-seventh session's ten seeds at 1.04M (their end; the same LLP, preset, options
+  and seeds, both methods in one program) and the forty-third's five seeds at 2.06M (one method per
+  program, as here; H100); then the HLP minus fine-tuning paired by seed, at 1.04M and at 2.06M
+  [95% t interval, as `make figures` gives], for these ten seeds, for seeds 0-4 and 5-9, and for the
+  forty-third session's five;
+- the variant `full` of call 3 (2 seeds x 4 directions): its mean eval return at every evaluation,
+  next to the forty-third session's Hadamard HLP (call 1) and the forty-seventh's depth 3 and
+  mixture, for the same seeds at the same env steps; each run's final return and first chunk's
+  training reward, critic loss and Q; and its env steps/s summed over the 8 runs."""
+import collections
+import importlib.util
+import os
+import re
+import statistics
+import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+DOCS = os.path.join(HERE, os.pardir)
+sys.path.insert(0, os.path.join(DOCS, os.pardir))
+from hyperjax.figures import difference_ci  # noqa: E402  (the interval `make figures` prints)
+
+_spec = importlib.util.spec_from_file_location(
+    "s41_seeds", os.path.join(DOCS, "gpu-2026-12-22-s41", "seeds.py"))
+s41 = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(s41)
+MID, END = s41.POINTS["1.04M"], s41.POINTS["last"]
+CALLS = ["call1-tr-goal-hlp.tgz", "call2-tr-goal-finetune.tgz"]
+
+
+def rows(here, tgz):
+  """{(method, direction, seed): {env_steps: metrics row}} of every metrics.csv in a tarball."""
+  import csv, io, tarfile  # noqa: E401
+  runs = collections.defaultdict(dict)
+  with tarfile.open(os.path.join(here, tgz)) as tar:
+    for m in tar.getmembers():
+      if m.name.endswith("metrics.csv"):
+        for r in csv.DictReader(io.TextIOWrapper(tar.extractfile(m))):
+          if r["eval_return"]:
+            runs[(r["method"], r["direction"], int(r["seed"]))][int(r["env_steps"])] = r
+  return runs
+
+
+def ret(runs, method, direction, seeds, steps):
+  """Eval returns at ``steps`` of one method and direction, in seed order."""
+  return [float(runs[(method, direction, s)][steps]["eval_return"]) for s in seeds]
+
+
+s41.transfer_rows(HERE, CALLS)
+now = {k: v for tgz in CALLS for k, v in rows(HERE, tgz).items()}
+for method in ("hlp", "finetune"):
+  mine = {k: rs for k, rs in now.items() if k[0] == method}
+  along = sum(float(rs[END]["eval_task_velocity"]) > 0 for rs in mine.values())
+  gain = sum(float(rs[END]["eval_return"]) > float(rs[MID]["eval_return"])
+             for rs in mine.values())
+  print(f"{method}: {along} of {len(mine)} runs end moving along their direction; {gain} gain "
+        "from 1.04M to 2.06M")
+print()
+
+s47 = rows(os.path.join(DOCS, "gpu-2026-12-24-s47"), "call1-tr-goal-mx-my.tgz")
+s43 = os.path.join(DOCS, "gpu-2026-12-22-s43")
+s43 = {k: v for tgz in CALLS for k, v in rows(s43, tgz).items()}
+TEN, LOW, HIGH = range(10), range(5), range(5, 10)
+for direction in ("-x", "-y"):
+  for method in ("hlp", "finetune"):
+    def mean(runs, seeds, steps):
+      return f"{statistics.mean(ret(runs, method, direction, seeds, steps)):7,.0f}"
+    print(f"{direction} {method:8s}: ten seeds at 1.04M {mean(now, TEN, MID)}, at 2.06M "
+          f"{mean(now, TEN, END)} (seeds 0-4 {mean(now, LOW, END)}, 5-9 {mean(now, HIGH, END)}); "
+          f"the forty-seventh session's ten at 1.04M {mean(s47, TEN, MID)}; the forty-third's "
+          f"five at 2.06M {mean(s43, LOW, END)}")
+  for name, runs, seeds in (("ten seeds", now, TEN), ("seeds 0-4", now, LOW),
+                            ("seeds 5-9", now, HIGH), ("forty-third, 0-4", s43, LOW)):
+    cells = []
+    for label, steps in (("1.04M", MID), ("2.06M", END)):
+      d, lo, hi = difference_ci(ret(runs, "hlp", direction, seeds, steps),
+                                ret(runs, "finetune", direction, seeds, steps), paired=True)
+      cells.append(f"at {label} {d:+7,.0f} [{lo:+,.0f}, {hi:+,.0f}]"
+                   + (" separates" if lo > 0 or hi < 0 else ""))
+    print(f"  hlp - finetune, paired, {name:16s}: " + "; ".join(cells))
+print()
+
+variants = rows(HERE, "call3-variants.tgz")
+runs = {k: rs for k, rs in variants.items() if k[0] == "hlp-full"}
+seeds = sorted({s for (_, _, s) in runs})
+points = sorted(set.intersection(*(set(rs) for rs in runs.values())))
+s47_var = rows(os.path.join(DOCS, "gpu-2026-12-24-s47"), "call3-variants.tgz")
+others = [("Hadamard", {k: rs for k, rs in s43.items() if k[0] == "hlp" and k[2] in seeds})]
+others += [(m, {k: rs for k, rs in s47_var.items() if k[0] == m}) for m in ("hlp-depth3",
+                                                                          "mixture")]
+
+
+def mean_at(r, s):
+  v = [float(rs[s]["eval_return"]) for rs in r.values() if s in rs]
+  return f"{statistics.mean(v):7,.0f}" if len(v) == len(runs) else "      -"
+
+
+print(f"variant full ({len(runs)} runs, seeds {seeds}; full / "
+      + " / ".join(name for name, _ in others) + "):")
+for s in points:
+  print(f"  {s / 1000:6.1f}k {mean_at(runs, s)} / " + " / ".join(mean_at(r, s) for _, r in others))
+for (_, direction, seed), rs in sorted(runs.items()):
+  first = rs[points[0]]
+  print(f"  {direction} seed {seed}: final {float(rs[points[-1]]['eval_return']):7,.1f}; first "
+        f"chunk training reward {float(first['train_reward']):+.2f}, critic loss "
+        f"{float(first['critic_loss']):.1f}, Q {float(first['q']):+.1f}")
+log = open(os.path.join(HERE, "call3-var-full.log")).read()
+done = float(re.search(r"done in ([\d.]+)s", log).group(1))
+compiled = re.search(r"together in ([\d.]+)s", log).group(1)
+print(f"  compile {compiled} s; training {done} s, {len(runs) * points[-1] / done / 1e3:.1f}k env "
+      "steps/s summed over the runs (the final evaluation's time included)")
