@@ -354,6 +354,33 @@ def test_archives_of_runs_give_the_figures_and_table_of_their_folders(runs_root,
   assert not (tmp_path / "none").exists()
 
 
+def test_archives_holding_the_same_folder_name_pool_as_the_folders_renamed_apart(tmp_path):
+  """Two GPU calls' tarballs each hold `runs/tr-goal` (one method each, as the forty-eighth
+  session's): given as archives, they give the results, differences and figures of the two
+  folders unpacked and renamed apart, the methods compared paired by seed."""
+  import tarfile
+  runs = {}
+  for method, returns in (("hlp", hlp_returns), ("finetune", finetune_returns)):
+    runs[method] = tmp_path / method / "tr-goal"
+    write_run(str(runs[method]), "transfer",
+              [row(method, "-x", s, t, r) for s in range(3)
+               for t, r in zip(STEPS, returns("-x", s))])
+    with tarfile.open(tmp_path / f"{method}.tgz", "w:gz") as tar:
+      tar.add(runs[method], arcname="runs/tr-goal")
+  folders = figures.make_figures([str(runs["hlp"]), str(runs["finetune"])],
+                                 str(tmp_path / "from-folders"))
+  packed = figures.make_figures([str(tmp_path / "hlp.tgz"), str(tmp_path / "finetune.tgz")],
+                                str(tmp_path / "from-archives"))
+  for a, b in zip(folders, packed):
+    with open(a, "rb") as fa, open(b, "rb") as fb:
+      assert fa.read() == fb.read(), os.path.basename(a)
+  with open(tmp_path / "from-archives" / "differences.csv") as f:
+    (diff,) = list(csv.DictReader(f))
+  # hlp -x seeds end at 2010, 2110, 2210; finetune at 1200, 1250, 1300: +860, paired by seed
+  assert (diff["direction"], diff["method"], diff["paired"]) == ("-x", "hlp", "True")
+  assert float(diff["final_return_diff"]) == pytest.approx(2110.0 - 1250.0)
+
+
 def test_legend_counts_seeds_in_the_singular_and_the_plural():
   """Figure 3's legend: seeds per direction, one count or a range where directions differ."""
   assert figures._n_label([1, 1]) == "n=1 seed"
