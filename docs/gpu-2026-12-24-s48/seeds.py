@@ -27,7 +27,8 @@ import sys
 HERE = os.path.dirname(os.path.abspath(__file__))
 DOCS = os.path.join(HERE, os.pardir)
 sys.path.insert(0, os.path.join(DOCS, os.pardir))
-from hyperjax.figures import difference_ci  # noqa: E402  (the interval `make figures` prints)
+from hyperjax.figures import difference_ci, discover_runs  # noqa: E402  (`make figures`' own)
+from hyperjax.runio import read_metrics, unpack_archive  # noqa: E402
 
 _spec = importlib.util.spec_from_file_location(
     "s41_seeds", os.path.join(DOCS, "gpu-2026-12-22-s41", "seeds.py"))
@@ -38,15 +39,13 @@ CALLS = ["call1-tr-goal-hlp.tgz", "call2-tr-goal-finetune.tgz"]
 
 
 def rows(here, tgz):
-  """{(method, direction, seed): {env_steps: metrics row}} of every metrics.csv in a tarball."""
-  import csv, io, tarfile  # noqa: E401
+  """{(method, direction, seed): {env_steps: metrics row}} of every run in a tarball (the
+  forty-seventh session's variants tarball holds two), read as `make figures` reads them."""
   runs = collections.defaultdict(dict)
-  with tarfile.open(os.path.join(here, tgz)) as tar:
-    for m in tar.getmembers():
-      if m.name.endswith("metrics.csv"):
-        for r in csv.DictReader(io.TextIOWrapper(tar.extractfile(m))):
-          if r["eval_return"]:
-            runs[(r["method"], r["direction"], int(r["seed"]))][int(r["env_steps"])] = r
+  for run in discover_runs(unpack_archive(os.path.join(here, tgz), "seeds.py")):
+    for r in read_metrics(os.path.join(run, "metrics.csv")):
+      if r["eval_return"] != "":   # a row with no evaluation keeps it empty
+        runs[(r["method"], r["direction"], r["seed"])][r["env_steps"]] = r
   return runs
 
 
