@@ -15,36 +15,30 @@ files here: `python docs/gpu-2026-12-24-s47/seeds.py` prints
   return and its first chunk's training reward per step;
 - calls 4 and 5's pretraining runs: compile, best and final evaluation, where they stopped."""
 import collections
-import csv
-import io
 import os
 import re
 import statistics
 import sys
-import tarfile
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DOCS = os.path.join(HERE, os.pardir)
 sys.path.insert(0, os.path.join(DOCS, os.pardir))
-from hyperjax.figures import bootstrap_mean_ci  # noqa: E402  (the interval `make figures` prints)
+# `make figures`' own interval and readers
+from hyperjax.figures import bootstrap_mean_ci, discover_runs  # noqa: E402
+from hyperjax.runio import read_metrics, unpack_archive  # noqa: E402
 
 START, FIRST, END = 16384, 144384, 1040384
 DIRECTIONS = ("+x", "-x", "+y", "-y")
 
 
-def metrics(here, tgz):
-  """The rows of every metrics.csv in a tarball (call 3's holds one per variant)."""
-  with tarfile.open(os.path.join(here, tgz)) as tar:
-    return [r for m in tar.getmembers() if m.name.endswith("metrics.csv")
-            for r in csv.DictReader(io.TextIOWrapper(tar.extractfile(m)))]
-
-
 def rows(here, tgz):
-  """{(method, direction, seed): {env_steps: metrics row}} of a run's metrics."""
+  """{(method, direction, seed): {env_steps: metrics row}} of every run in a tarball (call 3's
+  holds one per variant), read as `make figures` reads them."""
   runs = collections.defaultdict(dict)
-  for r in metrics(here, tgz):
-    if r["eval_return"]:
-      runs[(r["method"], r["direction"], int(r["seed"]))][int(r["env_steps"])] = r
+  for run in discover_runs(unpack_archive(os.path.join(here, tgz), "seeds.py")):
+    for r in read_metrics(os.path.join(run, "metrics.csv")):
+      if r["eval_return"] != "":   # a row with no evaluation keeps it empty
+        runs[(r["method"], r["direction"], r["seed"])][r["env_steps"]] = r
   return runs
 
 

@@ -27,7 +27,8 @@ import sys
 HERE = os.path.dirname(os.path.abspath(__file__))
 DOCS = os.path.join(HERE, os.pardir)
 sys.path.insert(0, os.path.join(DOCS, os.pardir))
-from hyperjax.figures import difference_ci, discover_runs  # noqa: E402  (`make figures`' own)
+# `make figures`' own interval and readers
+from hyperjax.figures import difference_ci, discover_runs  # noqa: E402
 from hyperjax.runio import read_metrics, unpack_archive  # noqa: E402
 
 _spec = importlib.util.spec_from_file_location(
