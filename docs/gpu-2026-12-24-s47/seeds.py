@@ -46,81 +46,82 @@ def ret(runs, steps):
   return {k: float(rs[steps]["eval_return"]) for k, rs in runs.items() if steps in rs}
 
 
-now = {**rows(HERE, "call1-tr-goal-mx-my.tgz"), **rows(HERE, "call2-tr-goal-px-py.tgz")}
-for method in ("hlp", "finetune"):
-  mine = {k: rs for k, rs in now.items() if k[0] == method}
-  along = high = high_below = 0
-  for (_, direction, seed), rs in sorted(mine.items()):
-    lowest = min(float(r["eval_return"]) for s, r in rs.items() if s > START)
-    vel = float(rs[END]["eval_task_velocity"])
-    start, end = float(rs[START]["eval_return"]), float(rs[END]["eval_return"])
-    along += vel > 0
-    high += start > 2500
-    high_below += start > 2500 and end < start
-    print(f"{method:8s} {direction} seed {seed}  "
-          + "  ".join(f"{name} {float(rs[s]['eval_return']):7,.0f}"
-                      for name, s in (("start", START), ("first", FIRST), ("end", END)))
-          + f"  lowest {lowest:7,.0f}  task vel {vel:+.2f}")
-  finals = list(ret(mine, END).values())
-  print(f"{method}: mean of {len(finals)} runs at 1.04M {statistics.mean(finals):,.1f} "
-        f"(min {min(finals):,.1f}, max {max(finals):,.1f}); {along} of {len(finals)} end moving "
-        f"along their direction; of the {high} that start above 2,500, {high_below} end below "
-        "their start\n")
-
-then = rows(os.path.join(DOCS, "gpu-2026-12-21-s36"), "call3-tr-goal.tgz")
-for direction in DIRECTIONS:
+if __name__ == "__main__":   # the forty-eighth session's seeds.py imports rows()
+  now = {**rows(HERE, "call1-tr-goal-mx-my.tgz"), **rows(HERE, "call2-tr-goal-px-py.tgz")}
   for method in ("hlp", "finetune"):
-    def finals(runs, seeds):
-      return [v for (m, d, s), v in sorted(ret(runs, END).items())
-              if m == method and d == direction and s in seeds]
-    ten, five_then = finals(now, range(10)), finals(then, range(5))
-    same = sum(now[(method, direction, s)][END]["eval_return"]
-               == then[(method, direction, s)][END]["eval_return"] for s in range(5))
-    _, lo, hi = bootstrap_mean_ci(ten)
-    _, lo5, hi5 = bootstrap_mean_ci(five_then)
-    print(f"{direction} {method:8s}: seeds 0-4 {statistics.mean(finals(now, range(5))):7,.0f}, "
-          f"seeds 5-9 {statistics.mean(finals(now, range(5, 10))):7,.0f}, all ten "
-          f"{statistics.mean(ten):7,.0f} [{lo:,.0f}, {hi:,.0f}]; the thirty-sixth session's "
-          f"seeds 0-4 {statistics.mean(five_then):7,.0f} [{lo5:,.0f}, {hi5:,.0f}] ({same} of 5 "
-          f"finals equal); interval width {(hi - lo) / (hi5 - lo5):.2f}x")
-print()
+    mine = {k: rs for k, rs in now.items() if k[0] == method}
+    along = high = high_below = 0
+    for (_, direction, seed), rs in sorted(mine.items()):
+      lowest = min(float(r["eval_return"]) for s, r in rs.items() if s > START)
+      vel = float(rs[END]["eval_task_velocity"])
+      start, end = float(rs[START]["eval_return"]), float(rs[END]["eval_return"])
+      along += vel > 0
+      high += start > 2500
+      high_below += start > 2500 and end < start
+      print(f"{method:8s} {direction} seed {seed}  "
+            + "  ".join(f"{name} {float(rs[s]['eval_return']):7,.0f}"
+                        for name, s in (("start", START), ("first", FIRST), ("end", END)))
+            + f"  lowest {lowest:7,.0f}  task vel {vel:+.2f}")
+    finals = list(ret(mine, END).values())
+    print(f"{method}: mean of {len(finals)} runs at 1.04M {statistics.mean(finals):,.1f} "
+          f"(min {min(finals):,.1f}, max {max(finals):,.1f}); {along} of {len(finals)} end moving "
+          f"along their direction; of the {high} that start above 2,500, {high_below} end below "
+          "their start\n")
 
-s43 = os.path.join(DOCS, "gpu-2026-12-22-s43")
-hadamard = rows(s43, "call1-tr-goal-hlp.tgz")
-variants = rows(HERE, "call3-variants.tgz")
-for name, method, cut_tgz in (("depth3", "hlp-depth3", "call4-var-depth3.tgz"),
-                              ("mixture", "mixture", "call4-var-mixture.tgz")):
-  runs = {k: rs for k, rs in variants.items() if k[0] == method}
-  cut = rows(s43, cut_tgz)
-  seeds = sorted({s for (_, _, s) in runs})
-  points = sorted(set.intersection(*(set(rs) for rs in runs.values())))
-  base = {k: rs for k, rs in hadamard.items() if k[2] in seeds}
+  then = rows(os.path.join(DOCS, "gpu-2026-12-21-s36"), "call3-tr-goal.tgz")
+  for direction in DIRECTIONS:
+    for method in ("hlp", "finetune"):
+      def finals(runs, seeds):
+        return [v for (m, d, s), v in sorted(ret(runs, END).items())
+                if m == method and d == direction and s in seeds]
+      ten, five_then = finals(now, range(10)), finals(then, range(5))
+      same = sum(now[(method, direction, s)][END]["eval_return"]
+                 == then[(method, direction, s)][END]["eval_return"] for s in range(5))
+      _, lo, hi = bootstrap_mean_ci(ten)
+      _, lo5, hi5 = bootstrap_mean_ci(five_then)
+      print(f"{direction} {method:8s}: seeds 0-4 {statistics.mean(finals(now, range(5))):7,.0f}, "
+            f"seeds 5-9 {statistics.mean(finals(now, range(5, 10))):7,.0f}, all ten "
+            f"{statistics.mean(ten):7,.0f} [{lo:,.0f}, {hi:,.0f}]; the thirty-sixth session's "
+            f"seeds 0-4 {statistics.mean(five_then):7,.0f} [{lo5:,.0f}, {hi5:,.0f}] ({same} of 5 "
+            f"finals equal); interval width {(hi - lo) / (hi5 - lo5):.2f}x")
+  print()
 
-  def mean_at(r, s):
-    v = ret(r, s)
-    return f"{statistics.mean(v.values()):7,.0f}" if len(v) == len(runs) else "      -"
-  cells = [f"{s / 1000:.1f}k {mean_at(runs, s)} / {mean_at(base, s)} / {mean_at(cut, s)}"
-           for s in points]
-  print(f"variant {name:8s} ({len(runs)} runs, seeds {seeds}; variant / Hadamard / the "
-        "forty-third session's cut-off run): " + "  ".join(cells))
-  for (_, direction, seed), rs in sorted(runs.items()):
-    first = rs[START]
-    print(f"  {direction} seed {seed}: final {float(rs[points[-1]]['eval_return']):7,.1f}; first "
-          f"chunk training reward {float(first['train_reward']):+.2f}, critic loss "
-          f"{float(first['critic_loss']):.1f}, Q {float(first['q']):+.1f}")
-print()
+  s43 = os.path.join(DOCS, "gpu-2026-12-22-s43")
+  hadamard = rows(s43, "call1-tr-goal-hlp.tgz")
+  variants = rows(HERE, "call3-variants.tgz")
+  for name, method, cut_tgz in (("depth3", "hlp-depth3", "call4-var-depth3.tgz"),
+                                ("mixture", "mixture", "call4-var-mixture.tgz")):
+    runs = {k: rs for k, rs in variants.items() if k[0] == method}
+    cut = rows(s43, cut_tgz)
+    seeds = sorted({s for (_, _, s) in runs})
+    points = sorted(set.intersection(*(set(rs) for rs in runs.values())))
+    base = {k: rs for k, rs in hadamard.items() if k[2] in seeds}
 
-for call, seed in ((4, 10), (5, 11)):
-  log = open(os.path.join(HERE, f"call{call}-pre-s{seed}.log")).read()
-  compiled = re.search(r"programs compiled in ([\d.]+)s", log).group(1)
-  evals = [(float(v), at)
-           for at, v in re.findall(r"eval return \(at ([\d.]+[kM])\) ([\d.]+)", log)]
-  final = re.search(r"done in ([\d.]+)s: final eval return ([\d.]+)", log)
-  stop = re.search(r"after chunk (\d+): stopping at ([\d.]+M)", log)
-  best = max(evals)
-  print(f"pretrain seed {seed}: compile {compiled} s; "
-        + ("6,000 reached" if max(best[0], float(final.group(2))) >= 6000 else "no 6,000")
-        + f"; best chunk evaluation {best[0]:,.1f} (at {best[1]}); "
-        + (f"time limit after chunk {stop.group(1)} ({stop.group(2)})" if stop
-           else "ran all its env steps")
-        + f"; final eval return {float(final.group(2)):,.1f}, done in {final.group(1)} s")
+    def mean_at(r, s):
+      v = ret(r, s)
+      return f"{statistics.mean(v.values()):7,.0f}" if len(v) == len(runs) else "      -"
+    cells = [f"{s / 1000:.1f}k {mean_at(runs, s)} / {mean_at(base, s)} / {mean_at(cut, s)}"
+             for s in points]
+    print(f"variant {name:8s} ({len(runs)} runs, seeds {seeds}; variant / Hadamard / the "
+          "forty-third session's cut-off run): " + "  ".join(cells))
+    for (_, direction, seed), rs in sorted(runs.items()):
+      first = rs[START]
+      print(f"  {direction} seed {seed}: final {float(rs[points[-1]]['eval_return']):7,.1f}; first "
+            f"chunk training reward {float(first['train_reward']):+.2f}, critic loss "
+            f"{float(first['critic_loss']):.1f}, Q {float(first['q']):+.1f}")
+  print()
+
+  for call, seed in ((4, 10), (5, 11)):
+    log = open(os.path.join(HERE, f"call{call}-pre-s{seed}.log")).read()
+    compiled = re.search(r"programs compiled in ([\d.]+)s", log).group(1)
+    evals = [(float(v), at)
+             for at, v in re.findall(r"eval return \(at ([\d.]+[kM])\) ([\d.]+)", log)]
+    final = re.search(r"done in ([\d.]+)s: final eval return ([\d.]+)", log)
+    stop = re.search(r"after chunk (\d+): stopping at ([\d.]+M)", log)
+    best = max(evals)
+    print(f"pretrain seed {seed}: compile {compiled} s; "
+          + ("6,000 reached" if max(best[0], float(final.group(2))) >= 6000 else "no 6,000")
+          + f"; best chunk evaluation {best[0]:,.1f} (at {best[1]}); "
+          + (f"time limit after chunk {stop.group(1)} ({stop.group(2)})" if stop
+             else "ran all its env steps")
+          + f"; final eval return {float(final.group(2)):,.1f}, done in {final.group(1)} s")

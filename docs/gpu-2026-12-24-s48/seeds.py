@@ -17,7 +17,6 @@ files here: `python docs/gpu-2026-12-24-s48/seeds.py` prints
   next to the forty-third session's Hadamard HLP (call 1) and the forty-seventh's depth 3 and
   mixture, for the same seeds at the same env steps; each run's final return and first chunk's
   training reward, critic loss and Q; and its env steps/s summed over the 8 runs."""
-import collections
 import importlib.util
 import os
 import re
@@ -27,27 +26,23 @@ import sys
 HERE = os.path.dirname(os.path.abspath(__file__))
 DOCS = os.path.join(HERE, os.pardir)
 sys.path.insert(0, os.path.join(DOCS, os.pardir))
-# `make figures`' own interval and readers
-from hyperjax.figures import difference_ci, discover_runs  # noqa: E402
-from hyperjax.runio import read_metrics, unpack_archive  # noqa: E402
+# `make figures`' own interval
+from hyperjax.figures import difference_ci  # noqa: E402
 
-_spec = importlib.util.spec_from_file_location(
-    "s41_seeds", os.path.join(DOCS, "gpu-2026-12-22-s41", "seeds.py"))
-s41 = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(s41)
+
+def _session(folder):
+  """An earlier session's seeds.py as a module (its printing runs only as a script)."""
+  spec = importlib.util.spec_from_file_location(
+      folder.replace("-", "_"), os.path.join(DOCS, folder, "seeds.py"))
+  module = importlib.util.module_from_spec(spec)
+  spec.loader.exec_module(module)
+  return module
+
+
+s41 = _session("gpu-2026-12-22-s41")
+rows = _session("gpu-2026-12-24-s47").rows   # a tarball's runs, read as `make figures` reads them
 MID, END = s41.POINTS["1.04M"], s41.POINTS["last"]
 CALLS = ["call1-tr-goal-hlp.tgz", "call2-tr-goal-finetune.tgz"]
-
-
-def rows(here, tgz):
-  """{(method, direction, seed): {env_steps: metrics row}} of every run in a tarball (the
-  forty-seventh session's variants tarball holds two), read as `make figures` reads them."""
-  runs = collections.defaultdict(dict)
-  for run in discover_runs(unpack_archive(os.path.join(here, tgz), "seeds.py")):
-    for r in read_metrics(os.path.join(run, "metrics.csv")):
-      if r["eval_return"] != "":   # a row with no evaluation keeps it empty
-        runs[(r["method"], r["direction"], r["seed"])][r["env_steps"]] = r
-  return runs
 
 
 def ret(runs, method, direction, seeds, steps):
