@@ -50,66 +50,75 @@ def ret(runs, method, direction, seeds, steps):
   return [float(runs[(method, direction, s)][steps]["eval_return"]) for s in seeds]
 
 
-s41.transfer_rows(HERE, CALLS)
-now = {k: v for tgz in CALLS for k, v in rows(HERE, tgz).items()}
-for method in ("hlp", "finetune"):
-  mine = {k: rs for k, rs in now.items() if k[0] == method}
-  along = sum(float(rs[END]["eval_task_velocity"]) > 0 for rs in mine.values())
-  gain = sum(float(rs[END]["eval_return"]) > float(rs[MID]["eval_return"])
-             for rs in mine.values())
-  print(f"{method}: {along} of {len(mine)} runs end moving along their direction; {gain} gain "
-        "from 1.04M to 2.06M")
-print()
-
-s47 = rows(os.path.join(DOCS, "gpu-2026-12-24-s47"), "call1-tr-goal-mx-my.tgz")
-s43 = os.path.join(DOCS, "gpu-2026-12-22-s43")
-s43 = {k: v for tgz in CALLS for k, v in rows(s43, tgz).items()}
-TEN, LOW, HIGH = range(10), range(5), range(5, 10)
-for direction in ("-x", "-y"):
+def transfer_summary(here, calls, s47_tgz, directions):
+  """Prints the rows of the transfer runs in ``calls`` (ten seeds of each method, 2.06M env steps)
+  next to the forty-seventh session's ten seeds at 1.04M (``s47_tgz``) and the forty-third's five
+  at 2.06M, per direction; returns the forty-third's runs (the fiftieth session's seeds.py calls
+  this for +x and +y)."""
+  s41.transfer_rows(here, calls)
+  now = {k: v for tgz in calls for k, v in rows(here, tgz).items()}
   for method in ("hlp", "finetune"):
-    def mean(runs, seeds, steps):
-      return f"{statistics.mean(ret(runs, method, direction, seeds, steps)):7,.0f}"
-    print(f"{direction} {method:8s}: ten seeds at 1.04M {mean(now, TEN, MID)}, at 2.06M "
-          f"{mean(now, TEN, END)} (seeds 0-4 {mean(now, LOW, END)}, 5-9 {mean(now, HIGH, END)}); "
-          f"the forty-seventh session's ten at 1.04M {mean(s47, TEN, MID)}; the forty-third's "
-          f"five at 2.06M {mean(s43, LOW, END)}")
-  for name, runs, seeds in (("ten seeds", now, TEN), ("seeds 0-4", now, LOW),
-                            ("seeds 5-9", now, HIGH), ("forty-third, 0-4", s43, LOW)):
-    cells = []
-    for label, steps in (("1.04M", MID), ("2.06M", END)):
-      d, lo, hi = difference_ci(ret(runs, "hlp", direction, seeds, steps),
-                                ret(runs, "finetune", direction, seeds, steps), paired=True)
-      cells.append(f"at {label} {d:+7,.0f} [{lo:+,.0f}, {hi:+,.0f}]"
-                   + (" separates" if lo > 0 or hi < 0 else ""))
-    print(f"  hlp - finetune, paired, {name:16s}: " + "; ".join(cells))
-print()
+    mine = {k: rs for k, rs in now.items() if k[0] == method}
+    along = sum(float(rs[END]["eval_task_velocity"]) > 0 for rs in mine.values())
+    gain = sum(float(rs[END]["eval_return"]) > float(rs[MID]["eval_return"])
+               for rs in mine.values())
+    print(f"{method}: {along} of {len(mine)} runs end moving along their direction; {gain} gain "
+          "from 1.04M to 2.06M")
+  print()
 
-variants = rows(HERE, "call3-variants.tgz")
-runs = {k: rs for k, rs in variants.items() if k[0] == "hlp-full"}
-seeds = sorted({s for (_, _, s) in runs})
-points = sorted(set.intersection(*(set(rs) for rs in runs.values())))
-s47_var = rows(os.path.join(DOCS, "gpu-2026-12-24-s47"), "call3-variants.tgz")
-others = [("Hadamard", {k: rs for k, rs in s43.items() if k[0] == "hlp" and k[2] in seeds})]
-others += [(m, {k: rs for k, rs in s47_var.items() if k[0] == m}) for m in ("hlp-depth3",
-                                                                          "mixture")]
+  s47 = rows(os.path.join(DOCS, "gpu-2026-12-24-s47"), s47_tgz)
+  s43 = os.path.join(DOCS, "gpu-2026-12-22-s43")
+  s43 = {k: v for tgz in CALLS for k, v in rows(s43, tgz).items()}   # the same file names
+  ten, low, high = range(10), range(5), range(5, 10)
+  for direction in directions:
+    for method in ("hlp", "finetune"):
+      def mean(runs, seeds, steps):
+        return f"{statistics.mean(ret(runs, method, direction, seeds, steps)):7,.0f}"
+      print(f"{direction} {method:8s}: ten seeds at 1.04M {mean(now, ten, MID)}, at 2.06M "
+            f"{mean(now, ten, END)} (seeds 0-4 {mean(now, low, END)}, 5-9 "
+            f"{mean(now, high, END)}); the forty-seventh session's ten at 1.04M "
+            f"{mean(s47, ten, MID)}; the forty-third's five at 2.06M {mean(s43, low, END)}")
+    for name, runs, seeds in (("ten seeds", now, ten), ("seeds 0-4", now, low),
+                              ("seeds 5-9", now, high), ("forty-third, 0-4", s43, low)):
+      cells = []
+      for label, steps in (("1.04M", MID), ("2.06M", END)):
+        d, lo, hi = difference_ci(ret(runs, "hlp", direction, seeds, steps),
+                                  ret(runs, "finetune", direction, seeds, steps), paired=True)
+        cells.append(f"at {label} {d:+7,.0f} [{lo:+,.0f}, {hi:+,.0f}]"
+                     + (" separates" if lo > 0 or hi < 0 else ""))
+      print(f"  hlp - finetune, paired, {name:16s}: " + "; ".join(cells))
+  print()
+  return s43
 
 
-def mean_at(r, s):
-  v = [float(rs[s]["eval_return"]) for rs in r.values() if s in rs]
-  return f"{statistics.mean(v):7,.0f}" if len(v) == len(runs) else "      -"
+if __name__ == "__main__":   # the fiftieth session's seeds.py imports transfer_summary()
+  s43 = transfer_summary(HERE, CALLS, "call1-tr-goal-mx-my.tgz", ("-x", "-y"))
+  variants = rows(HERE, "call3-variants.tgz")
+  runs = {k: rs for k, rs in variants.items() if k[0] == "hlp-full"}
+  seeds = sorted({s for (_, _, s) in runs})
+  points = sorted(set.intersection(*(set(rs) for rs in runs.values())))
+  s47_var = rows(os.path.join(DOCS, "gpu-2026-12-24-s47"), "call3-variants.tgz")
+  others = [("Hadamard", {k: rs for k, rs in s43.items() if k[0] == "hlp" and k[2] in seeds})]
+  others += [(m, {k: rs for k, rs in s47_var.items() if k[0] == m}) for m in ("hlp-depth3",
+                                                                            "mixture")]
 
+  def mean_at(r, s):
+    v = [float(rs[s]["eval_return"]) for rs in r.values() if s in rs]
+    return f"{statistics.mean(v):7,.0f}" if len(v) == len(runs) else "      -"
 
-print(f"variant full ({len(runs)} runs, seeds {seeds}; full / "
-      + " / ".join(name for name, _ in others) + "):")
-for s in points:
-  print(f"  {s / 1000:6.1f}k {mean_at(runs, s)} / " + " / ".join(mean_at(r, s) for _, r in others))
-for (_, direction, seed), rs in sorted(runs.items()):
-  first = rs[points[0]]
-  print(f"  {direction} seed {seed}: final {float(rs[points[-1]]['eval_return']):7,.1f}; first "
-        f"chunk training reward {float(first['train_reward']):+.2f}, critic loss "
-        f"{float(first['critic_loss']):.1f}, Q {float(first['q']):+.1f}")
-log = open(os.path.join(HERE, "call3-var-full.log")).read()
-done = float(re.search(r"done in ([\d.]+)s", log).group(1))
-compiled = re.search(r"together in ([\d.]+)s", log).group(1)
-print(f"  compile {compiled} s; training {done} s, {len(runs) * points[-1] / done / 1e3:.1f}k env "
-      "steps/s summed over the runs (the final evaluation's time included)")
+  print(f"variant full ({len(runs)} runs, seeds {seeds}; full / "
+        + " / ".join(name for name, _ in others) + "):")
+  for s in points:
+    print(f"  {s / 1000:6.1f}k {mean_at(runs, s)} / "
+          + " / ".join(mean_at(r, s) for _, r in others))
+  for (_, direction, seed), rs in sorted(runs.items()):
+    first = rs[points[0]]
+    print(f"  {direction} seed {seed}: final {float(rs[points[-1]]['eval_return']):7,.1f}; first "
+          f"chunk training reward {float(first['train_reward']):+.2f}, critic loss "
+          f"{float(first['critic_loss']):.1f}, Q {float(first['q']):+.1f}")
+  log = open(os.path.join(HERE, "call3-var-full.log")).read()
+  done = float(re.search(r"done in ([\d.]+)s", log).group(1))
+  compiled = re.search(r"together in ([\d.]+)s", log).group(1)
+  print(f"  compile {compiled} s; training {done} s, "
+        f"{len(runs) * points[-1] / done / 1e3:.1f}k env steps/s summed over the runs (the final "
+        "evaluation's time included)")
