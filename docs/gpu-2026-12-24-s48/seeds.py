@@ -17,7 +17,6 @@ files here: `python docs/gpu-2026-12-24-s48/seeds.py` prints
   next to the forty-third session's Hadamard HLP (call 1) and the forty-seventh's depth 3 and
   mixture, for the same seeds at the same env steps; each run's final return and first chunk's
   training reward, critic loss and Q; and its env steps/s summed over the 8 runs."""
-import importlib.util
 import os
 import re
 import statistics
@@ -28,19 +27,10 @@ DOCS = os.path.join(HERE, os.pardir)
 sys.path.insert(0, os.path.join(DOCS, os.pardir))
 # `make figures`' own interval
 from hyperjax.figures import difference_ci  # noqa: E402
+from docs.sessions import session  # noqa: E402
 
-
-def _session(folder):
-  """An earlier session's seeds.py as a module (its printing runs only as a script)."""
-  spec = importlib.util.spec_from_file_location(
-      folder.replace("-", "_"), os.path.join(DOCS, folder, "seeds.py"))
-  module = importlib.util.module_from_spec(spec)
-  spec.loader.exec_module(module)
-  return module
-
-
-s41 = _session("gpu-2026-12-22-s41")
-rows = _session("gpu-2026-12-24-s47").rows   # a tarball's runs, read as `make figures` reads them
+s41 = session("gpu-2026-12-22-s41")
+rows = session("gpu-2026-12-24-s47").rows   # a tarball's runs, read as `make figures` reads them
 MID, END = s41.POINTS["1.04M"], s41.POINTS["last"]
 CALLS = ["call1-tr-goal-hlp.tgz", "call2-tr-goal-finetune.tgz"]
 

@@ -10,25 +10,17 @@ here: `python docs/gpu-2026-12-24-s50/seeds.py` prints
   correlate over the seeds;
 - call 3's pretraining run: the env steps at which its chunks' eval return first passes 2,000,
   3,000 and 4,000, its best chunk and its final eval return."""
-import importlib.util
 import os
 import re
 import statistics
+import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DOCS = os.path.join(HERE, os.pardir)
+sys.path.insert(0, os.path.join(DOCS, os.pardir))
+from docs.sessions import session  # noqa: E402
 
-
-def _session(folder):
-  """An earlier session's seeds.py as a module (its printing runs only as a script)."""
-  spec = importlib.util.spec_from_file_location(
-      folder.replace("-", "_"), os.path.join(DOCS, folder, "seeds.py"))
-  module = importlib.util.module_from_spec(spec)
-  spec.loader.exec_module(module)
-  return module
-
-
-s48 = _session("gpu-2026-12-24-s48")
+s48 = session("gpu-2026-12-24-s48")
 CALLS = ["call1-tr-hlp-px-py.tgz", "call2-tr-ft-px-py.tgz"]
 DIRECTIONS = ("+x", "+y")
 
