@@ -6,16 +6,16 @@ files here: `python docs/gpu-2026-12-22-s42/seeds.py` prints
 - per method, the mean of the 20 runs at those points, and how many of the runs that start from a
   running gait (start above 2,500) end below their start;
 - each pretraining run's compile time, its best and its last evaluation, and where it stopped."""
-import importlib.util
 import os
 import re
+import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 # The transfer rows are printed as in the forty-first session's seeds.py (the same columns).
-_spec = importlib.util.spec_from_file_location(
-    "s41_seeds", os.path.join(HERE, os.pardir, "gpu-2026-12-22-s41", "seeds.py"))
-s41 = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(s41)
+sys.path.insert(0, os.path.join(HERE, os.pardir, os.pardir))
+from docs.sessions import session  # noqa: E402
+
+s41 = session("gpu-2026-12-22-s41")
 
 s41.transfer_rows(HERE, ["call3-tr-goal-hlp.tgz", "call4-tr-goal-finetune.tgz"])
 

@@ -10,17 +10,16 @@ files here: `python docs/gpu-2026-12-22-s43/seeds.py` prints
 - each hierarchy variant of call 4 (2 seeds x 4 directions each), its mean eval return at every
   evaluation it reached, next to call 1's HLP runs of the same seeds at the same env steps."""
 import collections
-import importlib.util
 import os
-import re
 import statistics
+import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 # The transfer rows are printed as in the forty-first session's seeds.py (the same columns).
-_spec = importlib.util.spec_from_file_location(
-    "s41_seeds", os.path.join(HERE, os.pardir, "gpu-2026-12-22-s41", "seeds.py"))
-s41 = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(s41)
+sys.path.insert(0, os.path.join(HERE, os.pardir, os.pardir))
+from docs.sessions import pretrain_line, session  # noqa: E402
+
+s41 = session("gpu-2026-12-22-s41")
 S36 = os.path.join(HERE, os.pardir, "gpu-2026-12-21-s36")
 
 
@@ -56,17 +55,7 @@ for method in ("hlp", "finetune"):
 print()
 
 for seed in (7, 8):
-  log = open(os.path.join(HERE, f"call3-pre-seed{seed}.log")).read()
-  compiled = re.search(r"programs compiled in ([\d.]+)s", log).group(1)
-  evals = [(float(v), at) for at, v in re.findall(r"eval return \(at ([\d.]+[kM])\) ([\d.]+)", log)]
-  final = re.search(r"done in ([\d.]+)s: final eval return ([\d.]+)", log)
-  stop = re.search(r"after chunk (\d+): stopping at ([\d.]+M)", log)
-  best = max(evals)
-  print(f"pretrain seed {seed}: compile {compiled} s; "
-        + ("6,000 reached" if max(best[0], float(final.group(2))) >= 6000 else "no 6,000")
-        + f"; best chunk evaluation {best[0]:,.1f} (at {best[1]}); time limit after chunk "
-        + f"{stop.group(1)} ({stop.group(2)}); final eval return {float(final.group(2)):,.1f}"
-        + f", done in {final.group(1)} s")
+  print(pretrain_line(open(os.path.join(HERE, f"call3-pre-seed{seed}.log")).read(), seed))
 print()
 
 hlp = returns(HERE, "call1-tr-goal-hlp.tgz")

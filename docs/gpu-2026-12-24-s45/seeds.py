@@ -16,7 +16,6 @@ import collections
 import csv
 import io
 import os
-import re
 import statistics
 import sys
 import tarfile
@@ -25,6 +24,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 DOCS = os.path.join(HERE, os.pardir)
 sys.path.insert(0, os.path.join(DOCS, os.pardir))
 from hyperjax.figures import bootstrap_mean_ci  # noqa: E402  (the interval `make figures` prints)
+from docs.sessions import pretrain_line  # noqa: E402
 
 START, FIRST, END = 16384, 144384, 1040384
 DIRECTIONS = ("+x", "-x", "+y", "-y")
@@ -102,14 +102,4 @@ for name in ("film-pre", "lora", "bias"):
           f"{float(first['critic_loss']):.1f}, Q {float(first['q']):+.1f}")
 print()
 
-log = open(os.path.join(HERE, "call4-pre-s9.log")).read()
-compiled = re.search(r"programs compiled in ([\d.]+)s", log).group(1)
-evals = [(float(v), at) for at, v in re.findall(r"eval return \(at ([\d.]+[kM])\) ([\d.]+)", log)]
-final = re.search(r"done in ([\d.]+)s: final eval return ([\d.]+)", log)
-stop = re.search(r"after chunk (\d+): stopping at ([\d.]+M)", log)
-best = max(evals)
-print(f"pretrain seed 9: compile {compiled} s; "
-      + ("6,000 reached" if max(best[0], float(final.group(2))) >= 6000 else "no 6,000")
-      + f"; best chunk evaluation {best[0]:,.1f} (at {best[1]}); time limit after chunk "
-      + f"{stop.group(1)} ({stop.group(2)}); final eval return {float(final.group(2)):,.1f}, "
-      + f"done in {final.group(1)} s")
+print(pretrain_line(open(os.path.join(HERE, "call4-pre-s9.log")).read(), 9))

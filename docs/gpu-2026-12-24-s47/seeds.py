@@ -16,7 +16,6 @@ files here: `python docs/gpu-2026-12-24-s47/seeds.py` prints
 - calls 4 and 5's pretraining runs: compile, best and final evaluation, where they stopped."""
 import collections
 import os
-import re
 import statistics
 import sys
 
@@ -26,6 +25,7 @@ sys.path.insert(0, os.path.join(DOCS, os.pardir))
 # `make figures`' own interval and readers
 from hyperjax.figures import bootstrap_mean_ci, discover_runs  # noqa: E402
 from hyperjax.runio import read_metrics, unpack_archive  # noqa: E402
+from docs.sessions import pretrain_line  # noqa: E402
 
 START, FIRST, END = 16384, 144384, 1040384
 DIRECTIONS = ("+x", "-x", "+y", "-y")
@@ -112,16 +112,4 @@ if __name__ == "__main__":   # the forty-eighth session's seeds.py imports rows(
   print()
 
   for call, seed in ((4, 10), (5, 11)):
-    log = open(os.path.join(HERE, f"call{call}-pre-s{seed}.log")).read()
-    compiled = re.search(r"programs compiled in ([\d.]+)s", log).group(1)
-    evals = [(float(v), at)
-             for at, v in re.findall(r"eval return \(at ([\d.]+[kM])\) ([\d.]+)", log)]
-    final = re.search(r"done in ([\d.]+)s: final eval return ([\d.]+)", log)
-    stop = re.search(r"after chunk (\d+): stopping at ([\d.]+M)", log)
-    best = max(evals)
-    print(f"pretrain seed {seed}: compile {compiled} s; "
-          + ("6,000 reached" if max(best[0], float(final.group(2))) >= 6000 else "no 6,000")
-          + f"; best chunk evaluation {best[0]:,.1f} (at {best[1]}); "
-          + (f"time limit after chunk {stop.group(1)} ({stop.group(2)})" if stop
-             else "ran all its env steps")
-          + f"; final eval return {float(final.group(2)):,.1f}, done in {final.group(1)} s")
+    print(pretrain_line(open(os.path.join(HERE, f"call{call}-pre-s{seed}.log")).read(), seed))

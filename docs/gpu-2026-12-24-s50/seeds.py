@@ -8,8 +8,9 @@ here: `python docs/gpu-2026-12-24-s50/seeds.py` prints
 - per direction: how many finals of each method end below the zero-shot LLP's return there (the
   thirty-sixth session's evaluation, `call4-tr-zeroshot.tgz`), and how the two methods' finals
   correlate over the seeds;
-- call 3's pretraining run: the env steps at which its chunks' eval return first passes 2,000,
-  3,000 and 4,000, its best chunk and its final eval return."""
+- call 3's pretraining run: compile, best chunk evaluation, where it stopped and its final eval
+  return (as the forty-third to forty-seventh sessions' scripts print them), and the env steps at
+  which its chunks' eval return first passes 2,000, 3,000 and 4,000."""
 import os
 import re
 import statistics
@@ -18,7 +19,7 @@ import sys
 HERE = os.path.dirname(os.path.abspath(__file__))
 DOCS = os.path.join(HERE, os.pardir)
 sys.path.insert(0, os.path.join(DOCS, os.pardir))
-from docs.sessions import session  # noqa: E402
+from docs.sessions import pretrain_line, session  # noqa: E402
 
 s48 = session("gpu-2026-12-24-s48")
 CALLS = ["call1-tr-hlp-px-py.tgz", "call2-tr-ft-px-py.tgz"]
@@ -38,13 +39,8 @@ for direction in DIRECTIONS:
 print()
 
 log = open(os.path.join(HERE, "call3-pre-s13.log")).read()
-evals = [(float(r), s) for s, r in re.findall(r"eval return \(at ([\d.]+M)\) ([\d.]+)", log)]
+print(pretrain_line(log, 13))
+evals = [(float(r), s) for s, r in re.findall(r"eval return \(at ([\d.]+[kM])\) ([\d.]+)", log)]
 for level in (2000, 3000, 4000):
   print(f"pretrain seed 13: chunks' eval return first above {level:,} at "
         + next((f"{s} ({r:,.1f})" for r, s in evals if r > level), "none"))
-best = max(evals)
-compiled = re.search(r"programs compiled in ([\d.]+)s", log).group(1)
-stopped = re.findall(r"env steps ([\d.]+M)/", log)[-1]
-final = re.search(r"final eval return ([\d.]+)", log).group(1)
-print(f"pretrain seed 13: best chunk {best[0]:,.1f} at {best[1]}; compile {compiled} s; stopped at "
-      f"{stopped}; final eval return {final}")
