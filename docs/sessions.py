@@ -1,9 +1,11 @@
 """Loads a GPU session's seeds.py (docs/gpu-*/seeds.py) as a module, for a later session's script
 to reuse its readers and rows (a script's printing runs only when it is run itself); and the
-row of a pretraining run that several sessions' scripts print."""
+rows that several sessions' scripts print: a pretraining run's, and a transfer comparison's per
+direction."""
 import importlib.util
 import os
 import re
+import statistics
 
 DOCS = os.path.dirname(os.path.abspath(__file__))
 
@@ -20,7 +22,8 @@ def session(folder):
 def pretrain_line(log, seed):
   """One pretraining run's row, from its log's text: compile, whether 6,000 was reached, the best
   chunk evaluation, where it stopped and why (its time limit, or 6,000 known after so many
-  seconds) and its final evaluation (the forty-third to fifty-first sessions' scripts print these)."""
+  seconds) and its final evaluation (the forty-third to fifty-first sessions' scripts print
+  these)."""
   compiled = re.search(r"programs compiled in ([\d.]+)s", log).group(1)
   evals = [(float(v), at) for at, v in re.findall(r"eval return \(at ([\d.]+[kM])\) ([\d.]+)", log)]
   final = re.search(r"done in ([\d.]+)s: final eval return ([\d.]+)", log)
@@ -35,3 +38,35 @@ def pretrain_line(log, seed):
              else f"6,000 known after {known.group(2)} s (at {known.group(1)}), stopped at "
              f"{known.group(3)}" if known else "ran all its env steps")
           + f"; final eval return {float(final.group(2)):,.1f}, done in {final.group(1)} s")
+
+
+def ret(runs, method, direction, seeds, steps):
+  """Eval returns at ``steps`` of one method and direction, in seed order, from
+  {(method, direction, seed): {env_steps: metrics row}}."""
+  return [float(runs[(method, direction, s)][steps]["eval_return"]) for s in seeds]
+
+
+def direction_rows(now, direction, mid, end, earlier, pairs):
+  """A direction's rows of ten seeds of the HLP and fine-tuning (``now``) at 1.04M (``mid``) and
+  2.06M (``end``) env steps: per method, the means of the ten seeds at both and of seeds 0-4 and
+  5-9 at the end, then each of ``earlier`` ((label, runs, seeds, steps): another batch's mean);
+  then for each of ``pairs`` ((name, runs, seeds, points)), the HLP minus fine-tuning paired by
+  seed at each of ``points`` [95% t interval, as `make figures` gives] (the forty-eighth and
+  fifty-first sessions' scripts print these)."""
+  from hyperjax.figures import difference_ci
+  ten, low, high = range(10), range(5), range(5, 10)
+  for method in ("hlp", "finetune"):
+    def mean(runs, seeds, steps):
+      return f"{statistics.mean(ret(runs, method, direction, seeds, steps)):7,.0f}"
+    print(f"{direction} {method:8s}: ten seeds at 1.04M {mean(now, ten, mid)}, at 2.06M "
+          f"{mean(now, ten, end)} (seeds 0-4 {mean(now, low, end)}, 5-9 {mean(now, high, end)})"
+          + "".join(f"; {label} {mean(runs, seeds, steps)}"
+                    for label, runs, seeds, steps in earlier))
+  for name, runs, seeds, points in pairs:
+    cells = []
+    for steps in points:
+      d, lo, hi = difference_ci(ret(runs, "hlp", direction, seeds, steps),
+                                ret(runs, "finetune", direction, seeds, steps), paired=True)
+      cells.append(f"at {'1.04M' if steps == mid else '2.06M'} {d:+7,.0f} [{lo:+,.0f}, {hi:+,.0f}]"
+                   + (" separates" if lo > 0 or hi < 0 else ""))
+    print(f"  hlp - finetune, paired, {name:16s}: " + "; ".join(cells))

@@ -25,19 +25,12 @@ import sys
 HERE = os.path.dirname(os.path.abspath(__file__))
 DOCS = os.path.join(HERE, os.pardir)
 sys.path.insert(0, os.path.join(DOCS, os.pardir))
-# `make figures`' own interval
-from hyperjax.figures import difference_ci  # noqa: E402
-from docs.sessions import session  # noqa: E402
+from docs.sessions import direction_rows, ret, session  # noqa: E402
 
 s41 = session("gpu-2026-12-22-s41")
 rows = session("gpu-2026-12-24-s47").rows   # a tarball's runs, read as `make figures` reads them
 MID, END = s41.POINTS["1.04M"], s41.POINTS["last"]
 CALLS = ["call1-tr-goal-hlp.tgz", "call2-tr-goal-finetune.tgz"]
-
-
-def ret(runs, method, direction, seeds, steps):
-  """Eval returns at ``steps`` of one method and direction, in seed order."""
-  return [float(runs[(method, direction, s)][steps]["eval_return"]) for s in seeds]
 
 
 def transfer_summary(here, calls, s47_tgz, directions):
@@ -59,24 +52,14 @@ def transfer_summary(here, calls, s47_tgz, directions):
   s47 = rows(os.path.join(DOCS, "gpu-2026-12-24-s47"), s47_tgz)
   s43 = os.path.join(DOCS, "gpu-2026-12-22-s43")
   s43 = {k: v for tgz in CALLS for k, v in rows(s43, tgz).items()}   # the same file names
-  ten, low, high = range(10), range(5), range(5, 10)
+  ten, low = range(10), range(5)
   for direction in directions:
-    for method in ("hlp", "finetune"):
-      def mean(runs, seeds, steps):
-        return f"{statistics.mean(ret(runs, method, direction, seeds, steps)):7,.0f}"
-      print(f"{direction} {method:8s}: ten seeds at 1.04M {mean(now, ten, MID)}, at 2.06M "
-            f"{mean(now, ten, END)} (seeds 0-4 {mean(now, low, END)}, 5-9 "
-            f"{mean(now, high, END)}); the forty-seventh session's ten at 1.04M "
-            f"{mean(s47, ten, MID)}; the forty-third's five at 2.06M {mean(s43, low, END)}")
-    for name, runs, seeds in (("ten seeds", now, ten), ("seeds 0-4", now, low),
-                              ("seeds 5-9", now, high), ("forty-third, 0-4", s43, low)):
-      cells = []
-      for label, steps in (("1.04M", MID), ("2.06M", END)):
-        d, lo, hi = difference_ci(ret(runs, "hlp", direction, seeds, steps),
-                                  ret(runs, "finetune", direction, seeds, steps), paired=True)
-        cells.append(f"at {label} {d:+7,.0f} [{lo:+,.0f}, {hi:+,.0f}]"
-                     + (" separates" if lo > 0 or hi < 0 else ""))
-      print(f"  hlp - finetune, paired, {name:16s}: " + "; ".join(cells))
+    direction_rows(now, direction, MID, END,
+                   [("the forty-seventh session's ten at 1.04M", s47, ten, MID),
+                    ("the forty-third's five at 2.06M", s43, low, END)],
+                   [("ten seeds", now, ten, (MID, END)), ("seeds 0-4", now, low, (MID, END)),
+                    ("seeds 5-9", now, range(5, 10), (MID, END)),
+                    ("forty-third, 0-4", s43, low, (MID, END))])
   print()
   return s43
 

@@ -25,7 +25,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 DOCS = os.path.join(HERE, os.pardir)
 sys.path.insert(0, os.path.join(DOCS, os.pardir))
 from hyperjax.figures import difference_ci  # noqa: E402  (`make figures`' own interval)
-from docs.sessions import pretrain_line, session  # noqa: E402
+from docs.sessions import direction_rows, pretrain_line, ret, session  # noqa: E402
 
 s41 = session("gpu-2026-12-22-s41")
 s47 = session("gpu-2026-12-24-s47")
@@ -40,11 +40,6 @@ def rows(folder, *tgzs):
   `make figures` reads them, the method named without its anchor ("hlp-anchor0.4" is "hlp")."""
   return {(m.split("-anchor")[0], d, s): rs for tgz in tgzs
           for (m, d, s), rs in s47.rows(os.path.join(DOCS, folder), tgz).items()}
-
-
-def ret(runs, method, direction, seeds, steps):
-  """Eval returns at ``steps`` of one method and direction, in seed order."""
-  return [float(runs[(method, direction, s)][steps]["eval_return"]) for s in seeds]
 
 
 s41.transfer_rows(HERE, CALLS)
@@ -62,24 +57,12 @@ s41_runs = rows("gpu-2026-12-22-s41", "call1-tr-goal-hlp.tgz", "call2-tr-goal-fi
 zeroshot = rows("gpu-2026-12-21-s36", "call4-tr-zeroshot.tgz")
 ten, low, high = range(10), range(5), range(5, 10)
 for direction in DIRECTIONS:
-  for method in METHODS:
-    def mean(runs, seeds, steps):
-      return f"{statistics.mean(ret(runs, method, direction, seeds, steps)):7,.0f}"
-    print(f"{direction} {method:8s}: ten seeds at 1.04M {mean(now, ten, MID)}, at 2.06M "
-          f"{mean(now, ten, END)} (seeds 0-4 {mean(now, low, END)}, 5-9 {mean(now, high, END)});"
-          f" the forty-fifth session's ten at 1.04M {mean(s45, ten, MID)}; the forty-first's "
-          f"five at 2.06M {mean(s41_runs, low, END)}")
-  for name, runs, seeds, points in (
-      ("ten seeds", now, ten, (MID, END)), ("seeds 0-4", now, low, (MID, END)),
-      ("seeds 5-9", now, high, (MID, END)), ("forty-fifth, ten", s45, ten, (MID,)),
-      ("forty-first, 0-4", s41_runs, low, (MID, END))):
-    cells = []
-    for steps in points:
-      d, lo, hi = difference_ci(ret(runs, "hlp", direction, seeds, steps),
-                                ret(runs, "finetune", direction, seeds, steps), paired=True)
-      cells.append(f"at {'1.04M' if steps == MID else '2.06M'} {d:+7,.0f} [{lo:+,.0f}, {hi:+,.0f}]"
-                   + (" separates" if lo > 0 or hi < 0 else ""))
-    print(f"  hlp - finetune, paired, {name:16s}: " + "; ".join(cells))
+  direction_rows(now, direction, MID, END,
+                 [("the forty-fifth session's ten at 1.04M", s45, ten, MID),
+                  ("the forty-first's five at 2.06M", s41_runs, low, END)],
+                 [("ten seeds", now, ten, (MID, END)), ("seeds 0-4", now, low, (MID, END)),
+                  ("seeds 5-9", now, high, (MID, END)), ("forty-fifth, ten", s45, ten, (MID,)),
+                  ("forty-first, 0-4", s41_runs, low, (MID, END))])
   shot = statistics.mean(float(rs[min(rs)]["eval_return"]) for (_, d, _), rs in zeroshot.items()
                          if d == direction)
   finals = {m: ret(now, m, direction, ten, END) for m in METHODS}
