@@ -37,7 +37,7 @@ test: $(DEPS) osmesa
 	$(PY_RUN) -m pytest -q --durations=15 $(if $(filter-out 0,$(TEST_WORKERS)),$(shell $(PY_RUN) -c 'import xdist' 2>/dev/null && printf -- '-n %s --dist loadfile --no-loadscope-reorder' $(TEST_WORKERS)),) tests
 
 pretrain: $(DEPS)
-	$(PY_RUN) -m hyperjax pretrain $(COMMON)
+	$(PY_RUN) -m hyperjax pretrain $(COMMON) $(call opt,TRACE_CACHE,--trace-cache)
 
 transfer: $(DEPS)
 	$(PY_RUN) -m hyperjax transfer --dir '$(DIR)' $(call opt,METHOD,--method) $(call opt,LLP,--llp) \

@@ -174,6 +174,10 @@ def build_parser() -> argparse.ArgumentParser:
                      description="Pretrain the LLP with twin-critic DDPG; writes a run directory "
                      "with config.json, metrics.csv, TensorBoard files and llp/ (orbax).")
   _add_run_options(p, presets, seeds_help="seeds vmapped as one program (default: 1)")
+  p.add_argument("--trace-cache", default=None, metavar="DIR",
+                 help="keep the traced programs in DIR (jax.export; needs the flatbuffers "
+                 "package), so that a repeated run with the same config, code and packages "
+                 "skips tracing as well as, with --compile-cache, compiling (default: none)")
   _add_config_options(p, skip=("steps", "method"))
 
   t = sub.add_parser("transfer", help="train an HLP (or a baseline) on target directions",
@@ -268,6 +272,20 @@ def compile_cache_dir(arg: str | None, environ=os.environ) -> str | None:
   return os.path.join(base, "hyperjax", "jax")
 
 
+def _check_cache_dir(option: str, path: str) -> str:
+  """``path`` made absolute; a UsageError where it is a file or cannot be created (nothing is
+  written here: the cache creates it when it stores its first program)."""
+  path = os.path.abspath(os.path.expanduser(path))
+  if os.path.exists(path) and not os.path.isdir(path):
+    raise UsageError(f"{option} {path} exists and is not a directory")
+  existing = path   # the nearest folder that exists: the rest is created under it
+  while not os.path.exists(existing):
+    existing = os.path.dirname(existing)
+  if not os.path.isdir(existing) or not os.access(existing, os.W_OK | os.X_OK):
+    raise UsageError(f"{option} {path} cannot be created: {existing} is not a writable folder")
+  return path
+
+
 def _use_compile_cache(path: str | None) -> None:
   """Points JAX's persistent compilation cache at ``path`` (None: leave JAX's own setting;
   'off': no cache at all).
@@ -284,16 +302,7 @@ def _use_compile_cache(path: str | None) -> None:
     except (AttributeError, ValueError):   # a jax without the switch: at least set no folder
       pass
     return
-  path = os.path.abspath(os.path.expanduser(path))
-  if os.path.exists(path) and not os.path.isdir(path):
-    raise UsageError(f"--compile-cache {path} exists and is not a directory")
-  existing = path   # the nearest folder that exists: JAX will create the rest under it
-  while not os.path.exists(existing):
-    existing = os.path.dirname(existing)
-  if not os.path.isdir(existing) or not os.access(existing, os.W_OK | os.X_OK):
-    raise UsageError(f"--compile-cache {path} cannot be created: {existing} is not a "
-                     f"writable folder")
-  jax.config.update("jax_compilation_cache_dir", path)
+  jax.config.update("jax_compilation_cache_dir", _check_cache_dir("--compile-cache", path))
 
 
 def use_default_xla_flags() -> None:
@@ -326,6 +335,8 @@ def main(argv=None) -> int:
       raise UsageError(f"--target-return must be a finite number, got {target}")
     if args.command in ("pretrain", "transfer"):
       _use_compile_cache(compile_cache_dir(getattr(args, "compile_cache", None)))
+      if getattr(args, "trace_cache", None):
+        args.trace_cache = _check_cache_dir("--trace-cache", args.trace_cache)
       use_default_xla_flags()
       if getattr(args, "deterministic", False):
         _use_deterministic_ops()

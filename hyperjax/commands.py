@@ -81,6 +81,10 @@ def pretrain(args) -> str:
   hp = cfg.hparams()
   labels = [dict(method="pretrain", direction=task_label(cfg.direction, cfg.task_set), seed=s)
             for s in seeds]
+  trace_cache = None
+  if getattr(args, "trace_cache", None):
+    from hyperjax.tracecache import Cache
+    trace_cache = Cache(args.trace_cache)
   writer = runio.MetricsWriter(run_dir)
   print(f"[pretrain] run directory {run_dir} (preset {preset}, {cfg.env}, "
         f"{len(seeds)} seed(s), device {jax.devices()[0].device_kind})")
@@ -89,7 +93,8 @@ def pretrain(args) -> str:
                           labels, writer=writer, quiet=args.quiet, title="pretrain",
                           time_limit_s=args.time_limit, target_return=args.target_return,
                           ckpt_dir=os.path.join(run_dir, "ckpt"),
-                          ckpt_every=_ckpt_every(args), resume=bool(getattr(args, "resume", None)))
+                          ckpt_every=_ckpt_every(args), resume=bool(getattr(args, "resume", None)),
+                          trace_cache=trace_cache)
   finally:
     writer.close()
   checkpoint.save_tree(os.path.join(run_dir, "llp"), checkpoint.llp_tree(result.state.learner))

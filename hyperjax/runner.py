@@ -69,13 +69,20 @@ class Programs:
   compiled: dict          # name -> jax.stages.Compiled
   compile_s: float = 0.0  # wall-clock of the compile phase that built these (tracing included)
   memory: dict = dataclasses.field(default_factory=dict)
+  from_trace_cache: tuple = ()   # the names of those loaded from a trace cache, not traced
 
 
 def lower_programs(cfg, env, policy, keys, hparams, frozen, names: Sequence[str] = PROGRAMS,
-                   on_lowered: Callable | None = None) -> tuple[Programs, dict]:
+                   on_lowered: Callable | None = None,
+                   trace_cache=None) -> tuple[Programs, dict]:
   """Traces and lowers the batched programs in this thread; returns the Programs (not compiled
   yet) and ``{name: Lowered}``. ``on_lowered(programs, name, lowered)`` is called as each one is
-  lowered (a ``Compiler`` starts compiling it while the next is traced)."""
+  lowered (a ``Compiler`` starts compiling it while the next is traced).
+
+  ``trace_cache``: a ``tracecache.Cache`` to load the programs from, exported, where an earlier
+  run stored them (and to store them in otherwise), instead of tracing them. Only where ``env``
+  and ``policy`` follow from ``cfg`` alone, as in pretraining (the cache's key holds the config,
+  not them); one device only (several: traced as without it)."""
   from hyperjax import sharding
   trainer = make_train(cfg, env, policy)
   # Several devices: the batch axis (seeds x directions) is split across them with a Mesh and
@@ -96,15 +103,34 @@ def lower_programs(cfg, env, policy, keys, hparams, frozen, names: Sequence[str]
 
   jits = dict(init=batched_jit(trainer.init), warmup=batched_jit(trainer.warmup, 0),
               chunk=batched_jit(one_chunk, 0), evaluate=batched_jit(trainer.evaluate))
-  state = jax.eval_shape(jits["init"], keys, hparams, frozen)
+  cached = {}   # name -> (tracecache.Lowered, whether it came from the cache)
+  if trace_cache is not None and mesh.devices.size == 1:
+    fns = dict(init=(trainer.init, ()), warmup=(trainer.warmup, (0,)), chunk=(one_chunk, (0,)),
+               evaluate=(trainer.evaluate, ()))
+
+    def from_cache(name, args):
+      fn, donate = fns[name]
+      lowered, hit = trace_cache.lower(cfg, name, jax.vmap(fn), args, donate,
+                                       key_args=(keys, hparams, frozen))
+      if lowered is not None:
+        cached[name] = (lowered, hit)
+      return lowered
+
+    init = from_cache("init", (keys, hparams, frozen))
+    state = init.out_shape if init is not None else None
+  if not cached:
+    state = jax.eval_shape(jits["init"], keys, hparams, frozen)
   programs = Programs(keys, hparams, frozen, state, {})
   lowered = {}
   # The chunk first: the longest compile starts earliest.
   for name in sorted(names, key=lambda n: n != "chunk"):
     args = (keys, hparams, frozen) if name == "init" else (state, hparams, frozen)
-    lowered[name] = jits[name].lower(*args)
+    if cached and name not in cached:
+      from_cache(name, args)
+    lowered[name] = cached[name][0] if name in cached else jits[name].lower(*args)
     if on_lowered is not None:
       on_lowered(programs, name, lowered[name])
+  programs.from_trace_cache = tuple(n for n in names if n in cached and cached[n][1])
   return programs, lowered
 
 
@@ -157,8 +183,9 @@ class Compiler:
     self._jobs.append((programs, name, self._pool.submit(compile_)))
 
   def add(self, cfg, env, policy, keys, hparams, frozen,
-          names: Sequence[str] = PROGRAMS) -> Programs:
-    programs, _ = lower_programs(cfg, env, policy, keys, hparams, frozen, names, self._submit)
+          names: Sequence[str] = PROGRAMS, trace_cache=None) -> Programs:
+    programs, _ = lower_programs(cfg, env, policy, keys, hparams, frozen, names, self._submit,
+                                 trace_cache)
     self._batches.append(programs)
     return programs
 
@@ -180,11 +207,11 @@ class Compiler:
 
 
 def prepare(cfg, env, policy, keys, hparams, frozen, names: Sequence[str] = PROGRAMS,
-            compiler_options: dict | None = None) -> Programs:
+            compiler_options: dict | None = None, trace_cache=None) -> Programs:
   """One batch of runs' programs, compiled (concurrently, with ``compiler_options``: see
-  ``Compiler``)."""
+  ``Compiler``; loaded from ``trace_cache`` where it holds them: see ``lower_programs``)."""
   compiler = Compiler(compiler_options=compiler_options)
-  programs = compiler.add(cfg, env, policy, keys, hparams, frozen, names)
+  programs = compiler.add(cfg, env, policy, keys, hparams, frozen, names, trace_cache)
   compiler.finish()
   return programs
 
@@ -194,7 +221,7 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
                  on_chunk: Callable | None = None, log=print,
                  time_limit_s: float | None = None, target_return: float | None = None,
                  ckpt_dir: str | None = None, ckpt_every: int = 0, resume: bool = False,
-                 programs: Programs | None = None) -> RunResult:
+                 programs: Programs | None = None, trace_cache=None) -> RunResult:
   """Runs init, warm-up, ``num_chunks`` chunks and the final evaluation for a batch of runs.
 
   Args:
@@ -213,6 +240,8 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
     programs: this batch's programs from ``prepare`` or a ``Compiler`` (compiled beforehand,
       e.g. alongside another method's); None compiles them here. The wall-clock in the rows
       counts from this call.
+    trace_cache: where ``programs`` is None, a ``tracecache.Cache`` to load them from (see
+      ``lower_programs``).
 
   Raises:
     NonFiniteError: a loss or parameter became non-finite (message names step and quantity).
@@ -221,7 +250,7 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
   t0 = time.perf_counter()
   ahead = programs is not None
   if programs is None:
-    programs = prepare(cfg, env, policy, keys, hparams, frozen)
+    programs = prepare(cfg, env, policy, keys, hparams, frozen, trace_cache=trace_cache)
   keys, hparams, frozen = programs.keys, programs.hparams, programs.frozen
   init, warmup = programs.compiled["init"], programs.compiled["warmup"]
   chunk_compiled, evaluate = programs.compiled["chunk"], programs.compiled["evaluate"]
@@ -250,7 +279,7 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
         f"{cfg.iters_per_chunk} iterations x {cfg.num_envs} envs = {_fmt_steps(total)} env steps "
         f"each{_fmt_groups(groups)}; programs compiled "
         f"{'beforehand, with the others, ' if ahead else ''}in "
-        f"{compile_s:.1f}s{_fmt_memory(programs.memory)}")
+        f"{compile_s:.1f}s{_fmt_cached(programs)}{_fmt_memory(programs.memory)}")
   t_loop = time.perf_counter()
   for k in range(start_chunk, cfg.num_chunks):
     state, metrics = chunk_compiled(state, hparams, frozen)
@@ -311,6 +340,12 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
         f"(min {ret.min():.1f}, max {ret.max():.1f} over {batch}), episode length "
         f"{_mean_length(final)}/{cfg.episode_length}")
   return RunResult(state, rows, final, wall, compile_s, programs.memory)
+
+
+def _fmt_cached(programs: Programs) -> str:
+  if not programs.from_trace_cache:
+    return ""
+  return f" ({', '.join(programs.from_trace_cache)} loaded from the trace cache, not traced)"
 
 
 def _fmt_groups(groups: int) -> str:

@@ -162,6 +162,22 @@ def test_compile_cache_is_filled_and_a_cached_run_gives_the_same_rows(workspace,
   assert sorted(os.listdir(cache)) == sorted(entries)   # nothing new to compile: all cached
 
 
+def test_trace_cache_lets_the_next_process_skip_tracing_with_the_same_rows(workspace, tmp_path):
+  """Two processes with one --trace-cache (a folder not yet there): the first exports its four
+  programs, the second loads all four (a key that held a TrainState's printed tree would differ
+  between processes: MJX prints objects with their addresses) and writes the same rows."""
+  rows = []
+  for name in ("first", "second"):
+    proc = run_cli(["pretrain", *POINT, "--out", tmp_path / name, "--trace-cache",
+                    tmp_path / "cache" / "traces", "--compile-cache", "off"], cwd=tmp_path)
+    assert_ok(proc)
+    loaded = "(init, warmup, chunk, evaluate loaded from the trace cache, not traced)"
+    assert (loaded in proc.stdout) == (name == "second"), proc.stdout
+    rows.append([{k: v for k, v in r.items() if k != "wall_s"}
+                 for r in read_rows(tmp_path / name)[1]])
+  assert rows[0] == rows[1] and len(os.listdir(tmp_path / "cache" / "traces")) == 4
+
+
 def test_compile_cache_default_is_the_user_cache_unless_a_setting_names_one(tmp_path):
   """The flag, then $HYPERJAX_COMPILE_CACHE, then JAX's own $JAX_COMPILATION_CACHE_DIR (left to
   JAX), then $XDG_CACHE_HOME/hyperjax/jax, then ~/.cache/hyperjax/jax; 'off' stays 'off'."""
@@ -408,7 +424,7 @@ def test_make_variables_become_cli_options(target):
   """The Make variables of README's list reach the command line (a dry run: nothing runs)."""
   proc = subprocess.run(["make", "-n", target, "DIR=-x", "PRESET=fast", "SEEDS=3", "STEPS=99",
                          "TIME_LIMIT=120", "TARGET=6000", "CKPT_EVERY=0", "DETERMINISTIC=1",
-                         "QUIET=1", "ANCHOR=0,0.4", "PY_RUN=python3"], cwd=REPO,
+                         "QUIET=1", "ANCHOR=0,0.4", "TRACE_CACHE=tc", "PY_RUN=python3"], cwd=REPO,
                         capture_output=True, text=True,
                         timeout=60)
   assert proc.returncode == 0, proc.stderr
@@ -419,6 +435,7 @@ def test_make_variables_become_cli_options(target):
   assert "--deterministic" in words and "--quiet" in words
   assert (("--dir", "'-x'") in pairs) == (target == "transfer")
   assert (("--actor-anchor", "0,0.4") in pairs) == target.startswith("transfer")
+  assert (("--trace-cache", "tc") in pairs) == (target == "pretrain")
 
 
 def test_make_pretrain_on_ant(tmp_path):
@@ -513,6 +530,9 @@ def _bad_cases():
       ("compile-cache-is-a-file", ["pretrain", *POINT, "--compile-cache", "{existing}/keep.txt"]),
       ("compile-cache-under-a-file", ["pretrain", *POINT, "--compile-cache",
                                       "{existing}/keep.txt/cache"]),
+      ("trace-cache-is-a-file", ["pretrain", *POINT, "--trace-cache", "{existing}/keep.txt"]),
+      ("trace-cache-under-a-file", ["pretrain", *POINT, "--trace-cache",
+                                    "{existing}/keep.txt/traces"]),
       # An output path through a file: refused before anything runs, with the path named.
       ("pretrain-out-under-a-file", ["pretrain", *POINT, "--out", "{existing}/keep.txt/run"]),
       ("transfer-out-under-a-file", [*transfer_x, "--out", "{existing}/keep.txt/run"]),
@@ -564,6 +584,8 @@ EXPECTED_IN_MESSAGE = {
     "batch-gt-buffer": "larger than the buffer",
     "compile-cache-is-a-file": "is not a directory",
     "compile-cache-under-a-file": "keep.txt is not a writable folder",
+    "trace-cache-is-a-file": "exists and is not a directory",
+    "trace-cache-under-a-file": "keep.txt is not a writable folder",
     "pretrain-out-under-a-file": "cannot create output directory",
     "transfer-out-under-a-file": "cannot create output directory",
     "figures-out-under-a-file": "cannot create output folder",

@@ -6,6 +6,7 @@ round float32 differently; training amplifies those last-bit differences (action
 min over critics, relu kinks), so equality is asserted to within ATOL on parameters and RTOL on
 eval returns: a wrong key or a skipped update moves them by orders of magnitude more."""
 
+import dataclasses
 import os
 
 import chex
@@ -233,6 +234,83 @@ def test_programs_compiled_together_give_the_same_runs():
     alone = run_training(cfg, env, policy, keys, hps, {}, labels, quiet=True)
     chex.assert_trees_all_equal(ahead.state.learner.policy, alone.state.learner.policy)
     assert [r["eval_return"] for r in ahead.rows] == [r["eval_return"] for r in alone.rows]
+
+
+def test_trace_cache_skips_tracing_and_gives_the_same_runs(tmp_path, monkeypatch):
+  """With a trace cache, the first run exports its four programs into it and a later one (a
+  new ``Cache``, as a new process has) loads all four without tracing any trainer function;
+  both runs are bitwise the run without a cache, with the same donated bytes. Another static
+  config field or another input shape is another key: traced again, into new files."""
+  from hyperjax import runner, tracecache
+  cfg, env, policy = _setup(steps=6_400)
+  keys = jnp.stack([jax.random.PRNGKey(3)])
+  hps = stack_hparams([cfg.hparams()])
+  labels = [dict(method="pretrain", direction="any", seed=3)]
+  plain = run_training(cfg, env, policy, keys, hps, {}, labels, quiet=True)
+  folder = tmp_path / "traces"
+  first = prepare(cfg, env, policy, keys, hps, {}, trace_cache=tracecache.Cache(str(folder)))
+  assert first.from_trace_cache == () and len(os.listdir(folder)) == 4
+
+  traced = []
+  make_train = runner.make_train
+
+  def counting(*args, **kwargs):   # every trainer function records each time it is traced
+    trainer = make_train(*args, **kwargs)
+    return type(trainer)(*[lambda *a, f=f, n=n: (traced.append(n), f(*a))[1]
+                           for n, f in zip(trainer._fields, trainer)])
+
+  monkeypatch.setattr(runner, "make_train", counting)
+  lines = []
+  second = run_training(cfg, env, policy, keys, hps, {}, labels, log=lines.append,
+                        trace_cache=tracecache.Cache(str(folder)))
+  assert traced == [] and "(init, warmup, chunk, evaluate loaded from the trace cache" in lines[0]
+  for result in (second, run_training(cfg, env, policy, keys, hps, {}, labels, quiet=True,
+                                      programs=first)):
+    chex.assert_trees_all_equal(result.state, plain.state)
+    assert [r["eval_return"] for r in result.rows] == [r["eval_return"] for r in plain.rows]
+    # the chunk still donates its state: XLA aliases the same bytes (the replay buffer's)
+    assert result.memory["alias_bytes"] == plain.memory["alias_bytes"] > 0
+  seeds_2 = prepare(cfg, env, policy, jnp.stack([keys[0]] * 2),
+                    stack_hparams([cfg.hparams()] * 2), {}, names=("init",),
+                    trace_cache=tracecache.Cache(str(folder)))
+  wider = dataclasses.replace(cfg, critic_hidden=(32, 32))
+  other = prepare(wider, env, policy, keys, hps, {}, names=("init",),
+                  trace_cache=tracecache.Cache(str(folder)))
+  assert seeds_2.from_trace_cache == other.from_trace_cache == () and len(os.listdir(folder)) == 6
+  assert "init" in traced
+
+
+def test_trace_cache_traces_again_past_a_broken_file_or_without_flatbuffers(tmp_path,
+                                                                             monkeypatch):
+  """A cache file that does not load is traced again and replaced, with one line saying so;
+  where a program cannot be exported (here: no flatbuffers), the run traces as without a cache
+  and says that once."""
+  from hyperjax import tracecache
+  cfg, env, policy = _setup(steps=6_400)
+  keys = jnp.stack([jax.random.PRNGKey(3)])
+  hps = stack_hparams([cfg.hparams()])
+  folder = tmp_path / "traces"
+  state = prepare(cfg, env, policy, keys, hps, {}, names=("init",),
+                  trace_cache=tracecache.Cache(str(folder))).compiled["init"](keys, hps, {})
+  (path,) = folder.iterdir()
+  path.write_bytes(b"not a pickle")
+  lines = []
+  again = prepare(cfg, env, policy, keys, hps, {}, names=("init",),
+                  trace_cache=tracecache.Cache(str(folder), log=lines.append))
+  assert again.from_trace_cache == () and len(lines) == 1 and "unreadable" in lines[0]
+  chex.assert_trees_all_equal(again.compiled["init"](keys, hps, {}), state)
+  assert tracecache.Cache(str(folder)).lower(cfg, "init", lambda *a: None, (keys, hps, {}))[1]
+
+  def no_flatbuffers(self):   # what jax.export raises without the package
+    raise ImportError("Please install 'flatbuffers' in order to use Exported serialization")
+
+  monkeypatch.setattr(jax.export.Exported, "serialize", no_flatbuffers)
+  lines = []
+  plain = prepare(cfg, env, policy, keys, hps, {}, names=("init", "evaluate"),
+                  trace_cache=tracecache.Cache(str(tmp_path / "none"), log=lines.append))
+  assert plain.from_trace_cache == () and not (tmp_path / "none").exists()
+  assert len(lines) == 1 and "tracing as without --trace-cache" in lines[0], lines
+  chex.assert_trees_all_equal(plain.compiled["init"](keys, hps, {}), state)
 
 
 def test_compiler_options_reach_xla(long_run_options):

@@ -25,7 +25,7 @@ import sys
 HERE = os.path.dirname(os.path.abspath(__file__))
 DOCS = os.path.join(HERE, os.pardir)
 sys.path.insert(0, os.path.join(DOCS, os.pardir))
-from docs.sessions import direction_rows, ret, session  # noqa: E402
+from docs.sessions import direction_rows, ret, session  # noqa: E402, F401 (s50 uses s48.ret)
 
 s41 = session("gpu-2026-12-22-s41")
 rows = session("gpu-2026-12-24-s47").rows   # a tarball's runs, read as `make figures` reads them

@@ -87,6 +87,6 @@ for call, seed in ((3, 14), (3, 15), (4, 16), (4, 17), (5, 18)):
   log = open(os.path.join(HERE, f"call{call}-pre-s{seed}.log")).read()
   print(pretrain_line(log, seed))
   evals = [(float(r), s) for s, r in re.findall(r"eval return \(at ([\d.]+[kM])\) ([\d.]+)", log)]
-  print(f"  chunks' eval return first above "
+  print("  chunks' eval return first above "
         + ", ".join(f"{level:,} at " + next((s for r, s in evals if r > level), "none")
                     for level in (2000, 4000, 5000)))
