@@ -11,7 +11,8 @@ holds the config (less its ``seed``, which reaches the program only through the 
 inputs' shapes and dtypes, the program's name, every source file of hyperjax, the versions of
 jax, jaxlib and the simulation and learning packages, the backend and device, and the jax
 settings that change a trace. Exporting needs the ``flatbuffers`` package; without it, or
-where a program cannot be exported, the run traces as before and says so once.
+where a program cannot be exported, the run traces as before and says so once. The files are
+pickles: point the cache only at a folder of your own.
 """
 
 from __future__ import annotations
@@ -166,8 +167,14 @@ class Cache:
       return None
 
   def _store(self, path, blob, out_tree) -> None:
-    os.makedirs(self.path, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=self.path, prefix=".tmp-")
-    with os.fdopen(fd, "wb") as f:
-      pickle.dump((bytes(blob), out_tree), f)
-    os.replace(tmp, path)   # whole or not at all: a reader never sees half a file
+    tmp = None
+    try:
+      os.makedirs(self.path, exist_ok=True)
+      fd, tmp = tempfile.mkstemp(dir=self.path, prefix=".tmp-")
+      with os.fdopen(fd, "wb") as f:
+        pickle.dump((bytes(blob), out_tree), f)
+      os.replace(tmp, path)   # whole or not at all: a reader never sees half a file
+    except OSError as e:   # a full disk, say: this run goes on, traced; the next traces again
+      if tmp is not None and os.path.exists(tmp):
+        os.unlink(tmp)
+      self.log(f"[trace-cache] could not store {os.path.basename(path)} ({e.strerror or e})")

@@ -282,9 +282,10 @@ def test_trace_cache_skips_tracing_and_gives_the_same_runs(tmp_path, monkeypatch
 
 def test_trace_cache_traces_again_past_a_broken_file_or_without_flatbuffers(tmp_path,
                                                                              monkeypatch):
-  """A cache file that does not load is traced again and replaced, with one line saying so;
-  where a program cannot be exported (here: no flatbuffers), the run traces as without a cache
-  and says that once."""
+  """A cache file that does not load is traced again and replaced, with one line saying so; a
+  file that cannot be stored (a full disk) leaves the run as it was, with one line; where a
+  program cannot be exported (here: no flatbuffers), the run traces as without a cache and says
+  that once."""
   from hyperjax import tracecache
   cfg, env, policy = _setup(steps=6_400)
   keys = jnp.stack([jax.random.PRNGKey(3)])
@@ -300,6 +301,19 @@ def test_trace_cache_traces_again_past_a_broken_file_or_without_flatbuffers(tmp_
   assert again.from_trace_cache == () and len(lines) == 1 and "unreadable" in lines[0]
   chex.assert_trees_all_equal(again.compiled["init"](keys, hps, {}), state)
   assert tracecache.Cache(str(folder)).lower(cfg, "init", lambda *a: None, (keys, hps, {}))[1]
+
+  def disk_full(*args, **kwargs):
+    raise OSError(28, "No space left on device")
+
+  with monkeypatch.context() as m:
+    m.setattr(tracecache.tempfile, "mkstemp", disk_full)
+    lines = []
+    full = prepare(cfg, env, policy, keys, hps, {}, names=("init",),
+                   trace_cache=tracecache.Cache(str(tmp_path / "full"), log=lines.append))
+  assert len(lines) == 1 and lines[0].startswith("[trace-cache] could not store init-")
+  assert lines[0].endswith(" (No space left on device)") and full.from_trace_cache == ()
+  assert list((tmp_path / "full").iterdir()) == []
+  chex.assert_trees_all_equal(full.compiled["init"](keys, hps, {}), state)
 
   def no_flatbuffers(self):   # what jax.export raises without the package
     raise ImportError("Please install 'flatbuffers' in order to use Exported serialization")
