@@ -164,11 +164,11 @@ def test_compile_cache_is_filled_and_a_cached_run_gives_the_same_rows(workspace,
 
 def test_trace_cache_lets_the_next_process_skip_tracing_with_the_same_rows(tmp_path):
   """Two processes with one --trace-cache (a folder not yet there): the first exports its four
-  programs, the second loads all four (a key that held a TrainState's printed tree would differ
-  between processes: MJX prints objects with their addresses) and writes the same rows."""
+  programs, the second loads all four and writes the same rows (what a key must hold to be the
+  same in another process: tests/test_train.py asserts it is of the init's inputs alone)."""
   rows = []
   for name in ("first", "second"):
-    proc = run_cli(["pretrain", *POINT, "--out", tmp_path / name, "--trace-cache",
+    proc = run_cli(["pretrain", *POINT, "--steps", 6400, "--out", tmp_path / name, "--trace-cache",
                     tmp_path / "cache" / "traces"], cwd=tmp_path)
     assert_ok(proc)
     loaded = "(init, warmup, chunk, evaluate loaded from the trace cache, not traced)"

@@ -248,8 +248,15 @@ def test_trace_cache_skips_tracing_and_gives_the_same_runs(tmp_path, monkeypatch
   labels = [dict(method="pretrain", direction="any", seed=3)]
   plain = run_training(cfg, env, policy, keys, hps, {}, labels, quiet=True)
   folder = tmp_path / "traces"
+  keyed, real_key = [], tracecache.key
+  monkeypatch.setattr(tracecache, "key", lambda cfg, name, args: (
+      keyed.append((name, args)), real_key(cfg, name, args))[1])
   first = prepare(cfg, env, policy, keys, hps, {}, trace_cache=tracecache.Cache(str(folder)))
   assert first.from_trace_cache == () and len(os.listdir(folder)) == 4
+  # Every program is keyed by the init's inputs, never by a TrainState: MJX's state prints its
+  # static fields with objects' addresses, which another process would print otherwise.
+  assert [name for name, _ in keyed] == ["init", "chunk", "warmup", "evaluate"]
+  assert all(args[0] is keys and args[1] is hps for _, args in keyed)
 
   traced = []
   make_train = runner.make_train
