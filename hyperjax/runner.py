@@ -116,10 +116,9 @@ def lower_programs(cfg, env, policy, keys, hparams, frozen, names: Sequence[str]
         cached[name] = (lowered, hit)
       return lowered
 
-    init = from_cache("init", (keys, hparams, frozen))
-    state = init.out_shape if init is not None else None
-  if not cached:
-    state = jax.eval_shape(jits["init"], keys, hparams, frozen)
+    from_cache("init", (keys, hparams, frozen))   # its output shapes are the TrainState's
+  state = (cached["init"][0].out_shape if cached
+           else jax.eval_shape(jits["init"], keys, hparams, frozen))
   programs = Programs(keys, hparams, frozen, state, {})
   lowered = {}
   # The chunk first: the longest compile starts earliest.

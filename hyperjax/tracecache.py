@@ -17,6 +17,7 @@ pickles: point the cache only at a folder of your own.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib.metadata
 import json
@@ -33,6 +34,7 @@ JAX_SETTINGS = ("jax_enable_x64", "jax_default_matmul_precision", "jax_threefry_
 _SOURCES = os.path.dirname(os.path.abspath(__file__))
 
 
+@functools.lru_cache(maxsize=None)   # once per process: the sources do not change under it
 def _code_digest() -> str:
   h = hashlib.sha256()
   for root, dirs, files in os.walk(_SOURCES):
