@@ -24,9 +24,10 @@ if "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
 # option, and XLA aborts on an unknown flag: one short process tries it first, and the answer is
 # passed on to the processes started from here. Tests marked ``fusion_emitters`` run in a
 # process of their own without it (one for all such tests of a file): they assert that programs
-# of different structure computing the same thing (the host loop and the single call, training
-# with and without staggered evaluation) agree bitwise, which XLA's default emitters give and
-# the older ones do not.
+# of different structure computing the same thing (training with and without staggered
+# evaluation, the env step on a second stream or not) agree bitwise, which XLA's default
+# emitters give and the older ones do not. (The host loop matches the single call to within a
+# tolerance, with either emitters: 20.7 s with the older ones against 26.6 s, 2026-12-24.)
 LEGACY_EMITTERS_FLAG = "--xla_cpu_use_fusion_emitters=false"
 FUSION_EMITTERS_ENV = "HYPERJAX_TEST_FUSION_EMITTERS"   # "1" in such a test's own process
 _LEGACY_KNOWN_ENV = "HYPERJAX_TEST_LEGACY_EMITTERS_KNOWN"

@@ -90,7 +90,6 @@ def test_vmapped_seeds_match_single_runs_and_differ():
   assert any(not np.allclose(x, y) for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)))
 
 
-@pytest.mark.fusion_emitters
 def test_host_loop_matches_single_call():
   cfg, env, policy = _setup(steps=9_600)
   state, metrics = _run_pair(cfg, env, policy, [3])
