@@ -669,9 +669,9 @@ def test_env_overlap_stream_is_delay_with_the_env_step_on_a_second_stream():
   for mode in ("delay", "stream"):
     cfg, env, policy = _setup(steps=6_400, env_overlap=mode)
     trainer, hp, key = make_train(cfg, env, policy), cfg.hparams(), jax.random.PRNGKey(5)
-    train = jax.jit(trainer.train)
-    outs[mode] = train(key, hp, {})
-    texts[mode] = train.lower(key, hp, {}).as_text()
+    lowered = jax.jit(trainer.train).lower(key, hp, {})   # traced once: its text, then its run
+    texts[mode] = lowered.as_text()
+    outs[mode] = lowered.compile()(key, hp, {})
   chex.assert_trees_all_equal(outs["stream"][0].learner, outs["delay"][0].learner)
   np.testing.assert_array_equal(outs["stream"][1]["chunks"]["eval_return"],
                                 outs["delay"][1]["chunks"]["eval_return"])
