@@ -19,13 +19,26 @@ def session(folder):
   return module
 
 
+def chunk_evals(log):
+  """A pretraining log's chunk evaluations in order: [(eval return, "at" env steps as printed)]."""
+  return [(float(v), at) for at, v in re.findall(r"eval return \(at ([\d.]+[kM])\) ([\d.]+)", log)]
+
+
+def first_above(log, levels=(2000, 4000, 5000)):
+  """Where a pretraining log's chunk evaluations first pass each of ``levels``, as the fifty-first
+  and fifty-second sessions' scripts print it ("2,000 at 20.69M, ..., 5,000 at none")."""
+  evals = chunk_evals(log)
+  return ", ".join(f"{level:,} at " + next((at for r, at in evals if r > level), "none")
+                   for level in levels)
+
+
 def pretrain_line(log, seed):
   """One pretraining run's row, from its log's text: compile, whether 6,000 was reached, the best
   chunk evaluation, where it stopped and why (its time limit, or 6,000 known after so many
   seconds) and its final evaluation (the forty-third to fifty-first sessions' scripts print
   these)."""
   compiled = re.search(r"programs compiled in ([\d.]+)s", log).group(1)
-  evals = [(float(v), at) for at, v in re.findall(r"eval return \(at ([\d.]+[kM])\) ([\d.]+)", log)]
+  evals = chunk_evals(log)
   final = re.search(r"done in ([\d.]+)s: final eval return ([\d.]+)", log)
   stop = re.search(r"after chunk (\d+): stopping at ([\d.]+M)", log)
   known = re.search(r"mean eval return [\d.]+ at ([\d.]+M) env steps, known after ([\d.]+)s; "

@@ -13,7 +13,7 @@ import sys
 HERE = os.path.dirname(os.path.abspath(__file__))
 # The transfer rows are printed as in the forty-first session's seeds.py (the same columns).
 sys.path.insert(0, os.path.join(HERE, os.pardir, os.pardir))
-from docs.sessions import session  # noqa: E402
+from docs.sessions import chunk_evals, session  # noqa: E402
 
 s41 = session("gpu-2026-12-22-s41")
 
@@ -24,8 +24,7 @@ for seed in (5, 6):
   # final line: the best and the last evaluation of the log's chunk rows are printed instead.
   log = open(os.path.join(HERE, f"call5-pre-seed{seed}.log")).read()
   compiled = re.search(r"programs compiled in ([\d.]+)s", log).group(1)
-  evals = [(float(v), at)
-           for at, v in re.findall(r"eval return \(at ([\d.]+[kM])\) ([\d.]+)", log)]
+  evals = chunk_evals(log)
   steps = re.findall(r"env steps ([\d.]+M)/", log)[-1]
   best = max(evals)
   print(f"pretrain seed {seed}: compile {compiled} s; "

@@ -12,14 +12,13 @@ here: `python docs/gpu-2026-12-24-s50/seeds.py` prints
   return (as the forty-third to forty-seventh sessions' scripts print them), and the env steps at
   which its chunks' eval return first passes 2,000, 3,000 and 4,000."""
 import os
-import re
 import statistics
 import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DOCS = os.path.join(HERE, os.pardir)
 sys.path.insert(0, os.path.join(DOCS, os.pardir))
-from docs.sessions import pretrain_line, session  # noqa: E402
+from docs.sessions import chunk_evals, pretrain_line, session  # noqa: E402
 
 s48 = session("gpu-2026-12-24-s48")
 CALLS = ["call1-tr-hlp-px-py.tgz", "call2-tr-ft-px-py.tgz"]
@@ -40,7 +39,7 @@ print()
 
 log = open(os.path.join(HERE, "call3-pre-s13.log")).read()
 print(pretrain_line(log, 13))
-evals = [(float(r), s) for s, r in re.findall(r"eval return \(at ([\d.]+[kM])\) ([\d.]+)", log)]
+evals = chunk_evals(log)
 for level in (2000, 3000, 4000):
   print(f"pretrain seed 13: chunks' eval return first above {level:,} at "
         + next((f"{s} ({r:,.1f})" for r, s in evals if r > level), "none"))

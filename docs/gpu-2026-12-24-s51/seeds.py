@@ -17,7 +17,6 @@ files here: `python docs/gpu-2026-12-24-s51/seeds.py` prints
   sessions' scripts print it, and the env steps at which its chunks' eval return first passes
   2,000, 4,000 and 5,000."""
 import os
-import re
 import statistics
 import sys
 
@@ -25,7 +24,8 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 DOCS = os.path.join(HERE, os.pardir)
 sys.path.insert(0, os.path.join(DOCS, os.pardir))
 from hyperjax.figures import difference_ci  # noqa: E402  (`make figures`' own interval)
-from docs.sessions import direction_rows, pretrain_line, ret, session  # noqa: E402
+from docs.sessions import (direction_rows, first_above, pretrain_line, ret,  # noqa: E402
+                           session)
 
 s41 = session("gpu-2026-12-22-s41")
 s47 = session("gpu-2026-12-24-s47")
@@ -86,7 +86,4 @@ print()
 for call, seed in ((3, 14), (3, 15), (4, 16), (4, 17), (5, 18)):
   log = open(os.path.join(HERE, f"call{call}-pre-s{seed}.log")).read()
   print(pretrain_line(log, seed))
-  evals = [(float(r), s) for s, r in re.findall(r"eval return \(at ([\d.]+[kM])\) ([\d.]+)", log)]
-  print("  chunks' eval return first above "
-        + ", ".join(f"{level:,} at " + next((s for r, s in evals if r > level), "none")
-                    for level in (2000, 4000, 5000)))
+  print("  chunks' eval return first above " + first_above(log))

@@ -5,18 +5,15 @@ its row as the forty-third to fifty-first sessions' scripts print it, whether it
 were loaded from the trace cache, and the env steps at which its chunks' eval return first
 passes 2,000, 4,000 and 5,000."""
 import os
-import re
 import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, os.pardir, os.pardir))
-from docs.sessions import pretrain_line  # noqa: E402
+from docs.sessions import first_above, pretrain_line  # noqa: E402
 
 for call, seed in ((1, 19), (1, 20), (2, 21), (3, 22)):
   log = open(os.path.join(HERE, f"call{call}-pre-s{seed}.log")).read()
   print(pretrain_line(log, seed))
   loaded = "loaded from the trace cache, not traced" in log
-  evals = [(float(r), s) for s, r in re.findall(r"eval return \(at ([\d.]+[kM])\) ([\d.]+)", log)]
   print(f"  programs {'loaded from the trace cache' if loaded else 'traced'}; chunks' eval "
-        "return first above " + ", ".join(f"{level:,} at " + next(
-            (s for r, s in evals if r > level), "none") for level in (2000, 4000, 5000)))
+        "return first above " + first_above(log))
