@@ -106,9 +106,9 @@ class Cache:
   """A folder of exported programs. ``lower(cfg, name, fn, args, donate, key_args)`` gives a
   ``Lowered`` of ``fn(*args)`` (``donate``: the argument positions to donate) and whether it came
   from the folder; ``out_shape`` of that Lowered is the tree of its outputs' ShapeDtypeStructs.
-  The key is of ``key_args`` (default ``args``): the init's inputs serve every program of a
-  batch, since a TrainState's tree cannot be named the same way twice (MJX's static fields print
-  with their objects' addresses)."""
+  The key is of ``key_args``, never of ``args`` by default: the init's inputs serve every program
+  of a batch, since a TrainState's tree cannot be named the same way twice (MJX's static fields
+  print with their objects' addresses)."""
 
   def __init__(self, path: str, log=print):
     self.path = os.path.abspath(os.path.expanduser(path))
@@ -120,7 +120,7 @@ class Cache:
       self.log(f"[trace-cache] {message}; tracing as without --trace-cache")
       self.warned = True
 
-  def lower(self, cfg, name: str, fn, args, donate=(), key_args=None):
+  def lower(self, cfg, name: str, fn, args, donate=(), *, key_args):
     from jax import export
     leaves, in_tree = jax.tree.flatten(args)
     # The donated arguments' leaves, by position among all the leaves.
@@ -128,7 +128,7 @@ class Cache:
     for a in args:
       starts.append(starts[-1] + len(jax.tree.leaves(a)))
     flat_donate = tuple(i for d in donate for i in range(starts[d], starts[d + 1]))
-    digest = key(cfg, name, args if key_args is None else key_args)
+    digest = key(cfg, name, key_args)
     path = os.path.join(self.path, f"{name}-{digest}")
     loaded = self._load(path)
     hit = loaded is not None

@@ -306,7 +306,8 @@ def test_trace_cache_traces_again_past_a_broken_file_or_without_flatbuffers(tmp_
                   trace_cache=tracecache.Cache(str(folder), log=lines.append))
   assert again.from_trace_cache == () and len(lines) == 1 and "unreadable" in lines[0]
   chex.assert_trees_all_equal(again.compiled["init"](keys, hps, {}), state)
-  assert tracecache.Cache(str(folder)).lower(cfg, "init", lambda *a: None, (keys, hps, {}))[1]
+  assert tracecache.Cache(str(folder)).lower(cfg, "init", lambda *a: None, (keys, hps, {}),
+                                              key_args=(keys, hps, {}))[1]
 
   def disk_full(*args, **kwargs):
     raise OSError(28, "No space left on device")
