@@ -83,3 +83,68 @@ def direction_rows(now, direction, mid, end, earlier, pairs):
       cells.append(f"at {'1.04M' if steps == mid else '2.06M'} {d:+7,.0f} [{lo:+,.0f}, {hi:+,.0f}]"
                    + (" separates" if lo > 0 or hi < 0 else ""))
     print(f"  hlp - finetune, paired, {name:16s}: " + "; ".join(cells))
+
+
+def method_rows(folder, *tgzs):
+  """{(method, direction, seed): {env_steps: row}} of the tarballs in docs/<folder>, read as
+  `make figures` reads them, the method named without its anchor ("hlp-anchor0.4" is "hlp")."""
+  s47 = session("gpu-2026-12-24-s47")
+  return {(m.split("-anchor")[0], d, s): rs for tgz in tgzs
+          for (m, d, s), rs in s47.rows(os.path.join(DOCS, folder), tgz).items()}
+
+
+def anchored_ten_seeds(folder, calls, directions, unanchored):
+  """The rows of one session's two calls of ten anchored seeds at 2.06M env steps in two
+  directions (``calls``: the HLP's and fine-tuning's tarballs in docs/<folder>), as the
+  fifty-first and fifty-third sessions' scripts print them: every run (the forty-first session's
+  rows), runs along their direction and gains from 1.04M to 2.06M, per direction
+  ``direction_rows`` against the forty-fifth session's ten seeds at 1.04M and the forty-first's
+  five at 2.06M, the finals below the zero-shot LLP and the methods' correlation, and each
+  method's finals minus ``unanchored`` ((label, folder, tgzs): the same seeds unanchored), paired
+  by seed. Returns the runs ({(method, direction, seed): {env_steps: row}})."""
+  from hyperjax.figures import difference_ci
+  s41 = session("gpu-2026-12-22-s41")
+  mid, end = s41.POINTS["1.04M"], s41.POINTS["last"]
+  methods = ("hlp", "finetune")
+  s41.transfer_rows(os.path.join(DOCS, folder), calls)
+  now = method_rows(folder, *calls)
+  for method in methods:
+    mine = [rs for k, rs in now.items() if k[0] == method]
+    along = sum(float(rs[end]["eval_task_velocity"]) > 0 for rs in mine)
+    gain = sum(float(rs[end]["eval_return"]) > float(rs[mid]["eval_return"]) for rs in mine)
+    print(f"{method}: {along} of {len(mine)} runs end moving along their direction; {gain} gain "
+          "from 1.04M to 2.06M")
+  print()
+
+  s45 = method_rows("gpu-2026-12-24-s45", "call1-tr-hlp.tgz", "call2-tr-finetune.tgz")
+  s41_runs = method_rows("gpu-2026-12-22-s41", "call1-tr-goal-hlp.tgz", "call2-tr-goal-finetune.tgz")
+  zeroshot = method_rows("gpu-2026-12-21-s36", "call4-tr-zeroshot.tgz")
+  ten, low, high = range(10), range(5), range(5, 10)
+  for direction in directions:
+    direction_rows(now, direction, mid, end,
+                   [("the forty-fifth session's ten at 1.04M", s45, ten, mid),
+                    ("the forty-first's five at 2.06M", s41_runs, low, end)],
+                   [("ten seeds", now, ten, (mid, end)), ("seeds 0-4", now, low, (mid, end)),
+                    ("seeds 5-9", now, high, (mid, end)), ("forty-fifth, ten", s45, ten, (mid,)),
+                    ("forty-first, 0-4", s41_runs, low, (mid, end))])
+    shot = statistics.mean(float(rs[min(rs)]["eval_return"]) for (_, d, _), rs in zeroshot.items()
+                           if d == direction)
+    finals = {m: ret(now, m, direction, ten, end) for m in methods}
+    below = {m: sum(f < shot for f in v) for m, v in finals.items()}
+    above = sum(h > f for h, f in zip(finals["hlp"], finals["finetune"]))
+    print(f"  zero-shot LLP {shot:,.0f}; finals below it: hlp {below['hlp']} of 10, finetune "
+          f"{below['finetune']} of 10; the HLP ends above fine-tuning on {above} of 10 seeds; the "
+          f"finals correlate {statistics.correlation(finals['hlp'], finals['finetune']):+.2f}")
+  print()
+
+  label, other_folder, other_tgzs = unanchored
+  other = method_rows(other_folder, *other_tgzs)
+  for direction in directions:
+    for method in methods:
+      d, lo, hi = difference_ci(ret(now, method, direction, ten, end),
+                                ret(other, method, direction, ten, end), paired=True)
+      print(f"{direction} {method:8s}: weight 0.4 minus {label} unanchored runs, "
+            f"paired by seed, at 2.06M {d:+7,.0f} [{lo:+,.0f}, {hi:+,.0f}]"
+            + (" separates" if lo > 0 or hi < 0 else ""))
+  print()
+  return now

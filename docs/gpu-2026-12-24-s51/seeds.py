@@ -17,71 +17,16 @@ files here: `python docs/gpu-2026-12-24-s51/seeds.py` prints
   sessions' scripts print it, and the env steps at which its chunks' eval return first passes
   2,000, 4,000 and 5,000."""
 import os
-import statistics
 import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DOCS = os.path.join(HERE, os.pardir)
 sys.path.insert(0, os.path.join(DOCS, os.pardir))
-from hyperjax.figures import difference_ci  # noqa: E402  (`make figures`' own interval)
-from docs.sessions import (direction_rows, first_above, pretrain_line, ret,  # noqa: E402
-                           session)
+from docs.sessions import anchored_ten_seeds, first_above, pretrain_line  # noqa: E402
 
-s41 = session("gpu-2026-12-22-s41")
-s47 = session("gpu-2026-12-24-s47")
-MID, END = s41.POINTS["1.04M"], s41.POINTS["last"]
-CALLS = ["call1-tr-hlp-mx-my.tgz", "call2-tr-ft-mx-my.tgz"]
-DIRECTIONS = ("-x", "-y")
-METHODS = ("hlp", "finetune")
-
-
-def rows(folder, *tgzs):
-  """{(method, direction, seed): {env_steps: row}} of the tarballs in docs/<folder>, read as
-  `make figures` reads them, the method named without its anchor ("hlp-anchor0.4" is "hlp")."""
-  return {(m.split("-anchor")[0], d, s): rs for tgz in tgzs
-          for (m, d, s), rs in s47.rows(os.path.join(DOCS, folder), tgz).items()}
-
-
-s41.transfer_rows(HERE, CALLS)
-now = rows("gpu-2026-12-24-s51", *CALLS)
-for method in METHODS:
-  mine = [rs for k, rs in now.items() if k[0] == method]
-  along = sum(float(rs[END]["eval_task_velocity"]) > 0 for rs in mine)
-  gain = sum(float(rs[END]["eval_return"]) > float(rs[MID]["eval_return"]) for rs in mine)
-  print(f"{method}: {along} of {len(mine)} runs end moving along their direction; {gain} gain "
-        "from 1.04M to 2.06M")
-print()
-
-s45 = rows("gpu-2026-12-24-s45", "call1-tr-hlp.tgz", "call2-tr-finetune.tgz")
-s41_runs = rows("gpu-2026-12-22-s41", "call1-tr-goal-hlp.tgz", "call2-tr-goal-finetune.tgz")
-zeroshot = rows("gpu-2026-12-21-s36", "call4-tr-zeroshot.tgz")
-ten, low, high = range(10), range(5), range(5, 10)
-for direction in DIRECTIONS:
-  direction_rows(now, direction, MID, END,
-                 [("the forty-fifth session's ten at 1.04M", s45, ten, MID),
-                  ("the forty-first's five at 2.06M", s41_runs, low, END)],
-                 [("ten seeds", now, ten, (MID, END)), ("seeds 0-4", now, low, (MID, END)),
-                  ("seeds 5-9", now, high, (MID, END)), ("forty-fifth, ten", s45, ten, (MID,)),
-                  ("forty-first, 0-4", s41_runs, low, (MID, END))])
-  shot = statistics.mean(float(rs[min(rs)]["eval_return"]) for (_, d, _), rs in zeroshot.items()
-                         if d == direction)
-  finals = {m: ret(now, m, direction, ten, END) for m in METHODS}
-  below = {m: sum(f < shot for f in v) for m, v in finals.items()}
-  above = sum(h > f for h, f in zip(finals["hlp"], finals["finetune"]))
-  print(f"  zero-shot LLP {shot:,.0f}; finals below it: hlp {below['hlp']} of 10, finetune "
-        f"{below['finetune']} of 10; the HLP ends above fine-tuning on {above} of 10 seeds; the "
-        f"finals correlate {statistics.correlation(finals['hlp'], finals['finetune']):+.2f}")
-print()
-
-s48 = rows("gpu-2026-12-24-s48", "call1-tr-goal-hlp.tgz", "call2-tr-goal-finetune.tgz")
-for direction in DIRECTIONS:
-  for method in METHODS:
-    d, lo, hi = difference_ci(ret(now, method, direction, ten, END),
-                              ret(s48, method, direction, ten, END), paired=True)
-    print(f"{direction} {method:8s}: weight 0.4 minus the forty-eighth session's unanchored runs, "
-          f"paired by seed, at 2.06M {d:+7,.0f} [{lo:+,.0f}, {hi:+,.0f}]"
-          + (" separates" if lo > 0 or hi < 0 else ""))
-print()
+anchored_ten_seeds("gpu-2026-12-24-s51", ["call1-tr-hlp-mx-my.tgz", "call2-tr-ft-mx-my.tgz"],
+                   ("-x", "-y"), ("the forty-eighth session's", "gpu-2026-12-24-s48",
+                                  ["call1-tr-goal-hlp.tgz", "call2-tr-goal-finetune.tgz"]))
 
 for call, seed in ((3, 14), (3, 15), (4, 16), (4, 17), (5, 18)):
   log = open(os.path.join(HERE, f"call{call}-pre-s{seed}.log")).read()
