@@ -13,7 +13,7 @@ opt = $(if $(value $(1)),$(2) $(value $(1)),)
 COMMON = $(call opt,PRESET,--preset) $(call opt,SEEDS,--seeds) $(call opt,STEPS,--steps) \
          $(call opt,OUT,--out) $(call opt,RESUME,--resume) $(call opt,CKPT_EVERY,--ckpt-every) \
          $(call opt,COMPILE_CACHE,--compile-cache) $(call opt,TIME_LIMIT,--time-limit) \
-         $(call opt,TARGET,--target-return) \
+         $(call opt,TARGET,--target-return) $(call opt,TARGET_CHECK,--target-check) \
          $(if $(FORCE),--force,) $(if $(QUIET),--quiet,) $(if $(DETERMINISTIC),--deterministic,) \
          $(ARGS)
 

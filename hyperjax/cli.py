@@ -148,6 +148,12 @@ def _add_run_options(parser, presets: str, seeds_help: str) -> None:
                       help="stop after the first evaluation whose return, averaged over the "
                       "program's runs, reaches R, e.g. 6000, the paper's solve threshold (the "
                       "final evaluation still runs; default: none)")
+  parser.add_argument("--target-check", type=float, default=None, metavar="D",
+                      help="with --target-return: after an evaluation within D of R, evaluate "
+                      "the params at that chunk's end at once and stop if they reach R (a "
+                      "chunk's evaluation scores params one eval episode old; each check costs "
+                      "one eval episode and changes nothing else; e.g. 1000 for R=6000 on Ant; "
+                      "default: no checks)")
   parser.add_argument("--compile-cache", default=None, metavar="DIR",
                       help="keep compiled programs in DIR (JAX's persistent compilation cache) "
                       "so that a repeated run, a resume or the next direction skips most of its "
@@ -333,6 +339,12 @@ def main(argv=None) -> int:
     target = getattr(args, "target_return", None)
     if target is not None and not math.isfinite(target):
       raise UsageError(f"--target-return must be a finite number, got {target}")
+    check = getattr(args, "target_check", None)
+    if check is not None and target is None:
+      raise UsageError("--target-check needs --target-return: it checks the params against "
+                       "that target")
+    if check is not None and not (check >= 0 and math.isfinite(check)):
+      raise UsageError(f"--target-check must be a finite number >= 0, got {check}")
     if args.command in ("pretrain", "transfer"):
       _use_compile_cache(compile_cache_dir(getattr(args, "compile_cache", None)))
       if getattr(args, "trace_cache", None):

@@ -92,7 +92,7 @@ def pretrain(args) -> str:
     result = run_training(cfg, env, policy, keys, stack_hparams([hp] * len(seeds)), {},
                           labels, writer=writer, quiet=args.quiet, title="pretrain",
                           time_limit_s=args.time_limit, target_return=args.target_return,
-                          ckpt_dir=os.path.join(run_dir, "ckpt"),
+                          target_check=args.target_check, ckpt_dir=os.path.join(run_dir, "ckpt"),
                           ckpt_every=_ckpt_every(args), resume=bool(getattr(args, "resume", None)),
                           trace_cache=trace_cache)
   finally:
@@ -334,6 +334,7 @@ def transfer(args) -> str:
         result = run_training(cfg, env, policy, keys, hps, method_frozen, labels, writer=writer,
                               quiet=args.quiet, title=method, time_limit_s=args.time_limit,
                               target_return=args.target_return,
+                              target_check=args.target_check,
                               ckpt_dir=os.path.join(run_dir, "ckpt", method),
                               ckpt_every=ckpt_every, resume=bool(resume),
                               programs=programs.pop(method))

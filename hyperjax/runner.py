@@ -219,6 +219,7 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
                  writer=None, quiet: bool = False, title: str = "train",
                  on_chunk: Callable | None = None, log=print,
                  time_limit_s: float | None = None, target_return: float | None = None,
+                 target_check: float | None = None,
                  ckpt_dir: str | None = None, ckpt_every: int = 0, resume: bool = False,
                  programs: Programs | None = None, trace_cache=None) -> RunResult:
   """Runs init, warm-up, ``num_chunks`` chunks and the final evaluation for a batch of runs.
@@ -232,6 +233,14 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
       and the rows say how far the run got.
     target_return: stop after the first chunk whose evaluation (of the params at the chunk's
       start) has a mean return over the runs of at least this; the final evaluation still runs.
+    target_check: with ``target_return``, after a chunk whose evaluation's mean is within this
+      of the target (>= target_return - target_check) but below it, evaluate the params at the
+      chunk's end at once with the final evaluation's program and stop if that reaches the
+      target (it is then the final evaluation). A chunk's row scores the params of
+      ``eval_groups`` chunks before (an eval episode's length of training; ~15 s with the fast
+      preset on a GPU), so a run can know the target is reached sooner; a check that falls short
+      changes nothing in the run (the program reads the state) and costs one episode of the eval
+      envs. None: no checks.
     ckpt_dir, ckpt_every: save the whole training state every ``ckpt_every`` chunks (0: never).
     resume: continue from the newest complete checkpoint in ``ckpt_dir`` (if any); metrics.csv
       is cut back to what it held at that checkpoint, so the finished run's rows and params are
@@ -280,6 +289,7 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
         f"{'beforehand, with the others, ' if ahead else ''}in "
         f"{compile_s:.1f}s{_fmt_cached(programs)}{_fmt_memory(programs.memory)}")
   t_loop = time.perf_counter()
+  final = None   # the final evaluation, when a target check gave it
   for k in range(start_chunk, cfg.num_chunks):
     state, metrics = chunk_compiled(state, hparams, frozen)
     metrics = jax.device_get(metrics)
@@ -322,13 +332,28 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
           f"at {_fmt_steps(snapshot_steps)} env steps, known after {wall:.1f}s; stopping at "
           f"{_fmt_steps(end_steps)} env steps")
       break
+    if (target_return is not None and target_check is not None and has_eval
+        and mean_return >= target_return - target_check):
+      checked = jax.device_get(evaluate(state, hparams, frozen))
+      wall = wall_offset + time.perf_counter() - t0
+      checked_return = float(np.mean(np.asarray(checked["eval_return"], np.float64)))
+      if checked_return >= target_return:
+        log(f"[{title}] target return {target_return:g} reached: mean eval return "
+            f"{checked_return:.1f} at {_fmt_steps(end_steps)} env steps (the params at the chunk's "
+            f"end, checked at once), known after {wall:.1f}s; stopping there")
+        final = checked
+        break
+      if not quiet:
+        log(f"[{title}] target check after chunk {k + 1}: mean eval return {checked_return:.1f} "
+            f"at {_fmt_steps(end_steps)} env steps, below {target_return:g}")
     if time_limit_s is not None and time.perf_counter() - t0 > time_limit_s:
       log(f"[{title}] time limit of {time_limit_s:.0f}s reached after chunk {k + 1}: stopping at "
           f"{_fmt_steps(end_steps)} env steps")
       break
-  final = jax.device_get(evaluate(state, hparams, frozen))
-  jax.block_until_ready(state)
-  wall = wall_offset + time.perf_counter() - t0
+  if final is None:
+    final = jax.device_get(evaluate(state, hparams, frozen))
+    jax.block_until_ready(state)
+    wall = wall_offset + time.perf_counter() - t0
   final_rows = _rows(labels, final, end_steps, wall)
   rows += final_rows
   if writer is not None:

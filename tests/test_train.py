@@ -18,9 +18,9 @@ import pytest
 from hyperjax.config import make_config
 from hyperjax.ddpg import make_actor_policy
 from hyperjax.envs import make_env
-from hyperjax.runner import (Compiler, lower_programs, prepare, program_memory, run_training,
-                             stack_hparams, unalias)
-from hyperjax.train import eval_env_steps, make_train
+from hyperjax.runner import (Compiler, Programs, lower_programs, prepare, program_memory,
+                             run_training, stack_hparams, unalias)
+from hyperjax.train import chunk_start_steps, eval_env_steps, make_train
 
 ATOL = 2e-3   # parameters are O(0.1)
 RTOL = 1e-2   # eval returns are O(100)
@@ -163,6 +163,59 @@ def test_staggered_eval_leaves_training_bitwise_unchanged():
   chex.assert_trees_all_equal(runs[4][1]["final"], runs[1][1]["final"])
 
 
+def test_target_check_stops_once_the_params_at_a_chunks_end_reach_the_target():
+  """Stand-in programs with hand-set evaluations (nothing compiled): with 4 eval groups a chunk's
+  row scores the params of 4 chunks before. After a row within ``target_check`` of the target
+  the params at the chunk's end are evaluated at once; one short of the target is logged and
+  changes nothing, the first that reaches it stops the run and is its final evaluation."""
+  cfg = make_config("smoke", env="point", eval_every=800, steps=12_800)
+  assert (cfg.eval_groups, cfg.num_chunks) == (4, 12)
+  rows = {4: 100.0, 5: 210.0, 6: 220.0, 7: 250.0, 8: 300.0}   # chunk -> its row's mean
+  params = {5: 280.0, 6: 320.0, 8: 330.0}   # chunks done -> the params' evaluation, mean
+  evaluated = []   # the chunks done at each evaluate call
+
+  def metrics(mean):   # two runs, 10 either side of the mean
+    return dict(finite=np.ones(2, bool), eval_return=np.array([mean - 10, mean + 10]),
+                eval_length=np.full(2, 100.0))
+
+  def chunk(done, hp, frozen):
+    return done + 1, metrics(rows.get(int(done) + 1, 0.0))
+
+  def evaluate(done, hp, frozen):
+    evaluated.append(int(done))
+    return metrics(params.get(int(done), 0.0))
+
+  programs = Programs(keys=None, hparams=None, frozen=None, state_shape=None, compiled=dict(
+      init=lambda *a: jnp.zeros((), jnp.int32), warmup=lambda s, *a: s, chunk=chunk,
+      evaluate=evaluate))
+  labels = [dict(method="pretrain", direction="any", seed=s) for s in (0, 1)]
+
+  def run(**kw):
+    evaluated.clear()
+    lines = []
+    res = run_training(cfg, None, None, None, None, {}, labels, quiet=True, log=lines.append,
+                       programs=programs, target_return=300.0, **kw)
+    return res, lines, list(evaluated)
+
+  res, lines, calls = run(target_check=100.0)   # rows of 200 and more are checked
+  steps = [chunk_start_steps(cfg, k) for k in range(13)]
+  assert calls == [5, 6]   # chunk 4's row (100) is not within 100 of 300; 6's check is final
+  assert len(lines) == 1 and lines[0].startswith(
+      f"[train] target return 300 reached: mean eval return 320.0 at {steps[6] / 1e3:.1f}k env "
+      "steps (the params at the chunk's end, checked at once), known after "), lines
+  assert [(r["env_steps"], r["eval_return"]) for r in res.rows] == [
+      (steps[0], 90.0), (steps[0], 110.0), (steps[1], 200.0), (steps[1], 220.0),
+      (steps[2], 210.0), (steps[2], 230.0), (steps[6], 310.0), (steps[6], 330.0)]
+  assert int(res.state) == 6
+  # Without checks the row of chunk 8 (the params of chunk 4's end) stops it, 2 chunks later.
+  res, lines, calls = run()
+  assert calls == [8] and int(res.state) == 8 and res.rows[-1]["eval_return"] == 340.0
+  assert lines[0].startswith("[train] target return 300 reached: mean eval return 300.0 at "
+                             f"{steps[4] / 1e3:.1f}k env steps, known after ")
+  # A margin that no row comes within before the target (260: chunk 7's 250 is not): no check.
+  assert run(target_check=40.0)[2] == [8]
+
+
 def test_eval_groups_are_bounded():
   assert make_config("smoke", eval_every=3_200).eval_groups == 1
   assert make_config("smoke", eval_every=416).eval_groups == 8   # 13 iterations, episodes of 100
@@ -176,7 +229,9 @@ def test_target_return_and_time_limit_stop_after_the_chunk_and_still_evaluate(lo
   """``target_return`` stops after the first chunk whose eval mean reaches it (>=), the time
   limit after the first chunk past it; either way the final evaluation runs at the env steps
   reached, and a target never reached changes nothing (bitwise on the CPU: all of it runs the
-  same programs, compiled at the long runs' level)."""
+  same programs, compiled at the long runs' level). ``target_check`` evaluates the params at a
+  chunk's end once its row is within the margin: short of the target it changes nothing, and
+  reaching it stops the run there."""
   cfg, env, policy = _setup(steps=12_800)   # warm-up + 3 chunks of 3,200 env steps
   assert cfg.num_chunks == 3
   keys = jnp.stack([jax.random.PRNGKey(s) for s in (3, 4)])
@@ -186,9 +241,9 @@ def test_target_return_and_time_limit_stop_after_the_chunk_and_still_evaluate(lo
   programs = compiler.add(cfg, env, policy, keys, hps, {})
   compiler.finish()
 
-  def run(**kw):
+  def run(quiet=True, **kw):
     lines = []
-    res = run_training(cfg, env, policy, keys, hps, {}, labels, quiet=True, programs=programs,
+    res = run_training(cfg, env, policy, keys, hps, {}, labels, quiet=quiet, programs=programs,
                        log=lines.append, **kw)
     return res, lines
 
@@ -209,9 +264,29 @@ def test_target_return_and_time_limit_stop_after_the_chunk_and_still_evaluate(lo
     assert int(early.state.iteration[0]) == cfg.warmup_iters + stop_after * cfg.iters_per_chunk
   assert run(target_return=means[0])[1][0].startswith("[train] target return ")
   assert run(time_limit_s=1e-9)[1][0].startswith("[train] time limit of 0s reached after chunk 1")
-  never, lines = run(target_return=1e9)
-  assert lines == [] and [dict(r, wall_s=0) for r in never.rows] == [dict(r, wall_s=0) for r in full.rows]
-  chex.assert_trees_all_equal(never.state.learner.policy, full.state.learner.policy)
+
+  # A target check evaluates the params at a chunk's end (groups = 1 here: a chunk's row scores
+  # the params at its start) with the final evaluation's program, after a chunk whose row is
+  # within the margin of the target: here only the better of chunks 1 and 2 (none after the
+  # last chunk). One that falls short changes nothing: the rows and the final state are bitwise
+  # the full run's.
+  evaluate = programs.compiled["evaluate"]
+  checks = {}   # chunk (1-based) -> mean eval return of the params at its end, as a check sees it
+
+  def record(k, state):
+    checks[k + 1] = float(np.mean(np.asarray(evaluate(state, hps, {})["eval_return"], np.float64)))
+
+  within = 1 + int(means[1] > means[0])   # the chunk (1 or 2) whose row is within the margin
+  unreached, lines = run(quiet=False, target_return=1e9, target_check=1e9 - means[within - 1],
+                         on_chunk=record)
+  assert [dict(r, wall_s=0) for r in unreached.rows] == [dict(r, wall_s=0) for r in full.rows]
+  chex.assert_trees_all_equal(unreached.state, full.state)
+  assert [line for line in lines if "target check" in line] == [
+      f"[train] target check after chunk {within}: mean eval return {checks[within]:.1f} at "
+      f"{3.2 * (within + 1):.1f}k env steps, below 1e+09"]
+  # With one eval group a chunk's row scores the params at its start, so the check after chunk c
+  # scores what chunk c + 1's row does (the same reset states, another program).
+  assert [checks[c] for c in (1, 2)] == pytest.approx(means[1:3], rel=1e-5)
 
 
 def test_programs_compiled_together_give_the_same_runs():
