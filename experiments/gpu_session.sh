@@ -2,7 +2,8 @@
 # The GPU measurements of one device session, as three calls of under 10 minutes each on one warm
 # machine (each call's limit), run as `bash experiments/gpu_session.sh STAGE`:
 #   1: pretrain the LLPs (PRESET=fast, 2 seeds under vmap, time-limited to CAP s; TARGET=6000
-#      also stops them once their mean eval return reaches 6,000); the zero-shot evaluation
+#      also stops them once their mean eval return reaches 6,000, and TARGET_CHECK=1000 checks the
+#      params at a chunk's end once a row is within 1,000 of it); the zero-shot evaluation
 #      of that LLP on the four directions (ZEROSHOT=0 skips it); seed scaling (1, 4, 16 seeds under
 #      vmap) with compile time and each program's device memory (SCALING=0 skips it).
 #      PRETRAIN=0 skips the pretraining and uses the LLP already in runs/pre or in the tarball
@@ -61,7 +62,8 @@ case "$STAGE" in
     if [ "${PRETRAIN:-1}" = 1 ]; then   # PRETRAIN=0: keep the LLP in runs/pre (or $LLP_TGZ)
       t0=$(date +%s)
       timeout $((CAP + 120)) python -m hyperjax pretrain $PRE --seeds 2 --out runs/pre --force \
-        --time-limit "$CAP" ${TARGET:+--target-return $TARGET} --ckpt-every 0 2>&1 \
+        --time-limit "$CAP" ${TARGET:+--target-return $TARGET} \
+        ${TARGET_CHECK:+--target-check $TARGET_CHECK} --ckpt-every 0 2>&1 \
         | tee "$OUT/pre.log"
       echo "pretrain command wall: $(( $(date +%s) - t0 )) s" | tee -a "$OUT/pre.log"
       tar czf "$OUT/pre.tgz" runs/pre/config.json runs/pre/metrics.csv runs/pre/llp
