@@ -240,7 +240,8 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
       ``eval_groups`` chunks before (an eval episode's length of training; ~15 s with the fast
       preset on a GPU), so a run can know the target is reached sooner; a check that falls short
       changes nothing in the run (the program reads the state) and costs one episode of the eval
-      envs. None: no checks.
+      envs (it is the final evaluation if the time limit stops the run after it). None: no
+      checks.
     ckpt_dir, ckpt_every: save the whole training state every ``ckpt_every`` chunks (0: never).
     resume: continue from the newest complete checkpoint in ``ckpt_dir`` (if any); metrics.csv
       is cut back to what it held at that checkpoint, so the finished run's rows and params are
@@ -324,9 +325,7 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
       on_chunk(k, state)
     if k + 1 == cfg.num_chunks:
       break
-    # In float64, as from the rows' values: a float32 mean can round below a target taken
-    # from them.
-    mean_return = float(np.mean(np.asarray(metrics["eval_return"], np.float64)))
+    mean_return, checked = _mean_return(metrics), None
     if target_return is not None and has_eval and mean_return >= target_return:
       log(f"[{title}] target return {target_return:g} reached: mean eval return {mean_return:.1f} "
           f"at {_fmt_steps(snapshot_steps)} env steps, known after {wall:.1f}s; stopping at "
@@ -336,7 +335,7 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
         and mean_return >= target_return - target_check):
       checked = jax.device_get(evaluate(state, hparams, frozen))
       wall = wall_offset + time.perf_counter() - t0
-      checked_return = float(np.mean(np.asarray(checked["eval_return"], np.float64)))
+      checked_return = _mean_return(checked)
       if checked_return >= target_return:
         log(f"[{title}] target return {target_return:g} reached: mean eval return "
             f"{checked_return:.1f} at {_fmt_steps(end_steps)} env steps (the params at the chunk's "
@@ -349,6 +348,7 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
     if time_limit_s is not None and time.perf_counter() - t0 > time_limit_s:
       log(f"[{title}] time limit of {time_limit_s:.0f}s reached after chunk {k + 1}: stopping at "
           f"{_fmt_steps(end_steps)} env steps")
+      final = checked   # a check of these params that fell short is their final evaluation
       break
   if final is None:
     final = jax.device_get(evaluate(state, hparams, frozen))
@@ -364,6 +364,12 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
         f"(min {ret.min():.1f}, max {ret.max():.1f} over {batch}), episode length "
         f"{_mean_length(final)}/{cfg.episode_length}")
   return RunResult(state, rows, final, wall, compile_s, programs.memory)
+
+
+def _mean_return(metrics) -> float:
+  """The mean eval return over the runs, in float64 as from the rows' values: a float32 mean
+  can round below a target taken from them."""
+  return float(np.mean(np.asarray(metrics["eval_return"], np.float64)))
 
 
 def _fmt_cached(programs: Programs) -> str:

@@ -8,6 +8,7 @@ eval returns: a wrong key or a skipped update moves them by orders of magnitude 
 
 import dataclasses
 import os
+import types
 
 import chex
 import jax
@@ -15,6 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from hyperjax import runner
 from hyperjax.config import make_config
 from hyperjax.ddpg import make_actor_policy
 from hyperjax.envs import make_env
@@ -163,7 +165,7 @@ def test_staggered_eval_leaves_training_bitwise_unchanged():
   chex.assert_trees_all_equal(runs[4][1]["final"], runs[1][1]["final"])
 
 
-def test_target_check_stops_once_the_params_at_a_chunks_end_reach_the_target():
+def test_target_check_stops_once_the_params_at_a_chunks_end_reach_the_target(monkeypatch):
   """Stand-in programs with hand-set evaluations (nothing compiled): with 4 eval groups a chunk's
   row scores the params of 4 chunks before. After a row within ``target_check`` of the target
   the params at the chunk's end are evaluated at once; one short of the target is logged and
@@ -173,12 +175,14 @@ def test_target_check_stops_once_the_params_at_a_chunks_end_reach_the_target():
   rows = {4: 100.0, 5: 210.0, 6: 220.0, 7: 250.0, 8: 300.0}   # chunk -> its row's mean
   params = {5: 280.0, 6: 320.0, 8: 330.0}   # chunks done -> the params' evaluation, mean
   evaluated = []   # the chunks done at each evaluate call
+  chunks_run = []
 
   def metrics(mean):   # two runs, 10 either side of the mean
     return dict(finite=np.ones(2, bool), eval_return=np.array([mean - 10, mean + 10]),
                 eval_length=np.full(2, 100.0))
 
   def chunk(done, hp, frozen):
+    chunks_run.append(int(done) + 1)
     return done + 1, metrics(rows.get(int(done) + 1, 0.0))
 
   def evaluate(done, hp, frozen):
@@ -192,6 +196,7 @@ def test_target_check_stops_once_the_params_at_a_chunks_end_reach_the_target():
 
   def run(**kw):
     evaluated.clear()
+    chunks_run.clear()
     lines = []
     res = run_training(cfg, None, None, None, None, {}, labels, quiet=True, log=lines.append,
                        programs=programs, target_return=300.0, **kw)
@@ -214,6 +219,15 @@ def test_target_check_stops_once_the_params_at_a_chunks_end_reach_the_target():
                              f"{steps[4] / 1e3:.1f}k env steps, known after ")
   # A margin that no row comes within before the target (260: chunk 7's 250 is not): no check.
   assert run(target_check=40.0)[2] == [8]
+  # A time limit right after a check that fell short (a clock of 10 s a chunk, a limit of 45 s:
+  # after chunk 5): that check is the final evaluation, not run again.
+  monkeypatch.setattr(runner, "time", types.SimpleNamespace(
+      perf_counter=lambda: 10.0 * len(chunks_run)))
+  res, lines, calls = run(target_check=100.0, time_limit_s=45.0)
+  assert calls == [5] and int(res.state) == 5 and len(lines) == 1
+  assert lines[0].startswith("[train] time limit of 45s reached after chunk 5")
+  assert [(r["env_steps"], r["eval_return"], r["wall_s"]) for r in res.rows[-2:]] == [
+      (steps[5], 270.0, 50.0), (steps[5], 290.0, 50.0)]
 
 
 def test_eval_groups_are_bounded():
