@@ -75,7 +75,8 @@ def pretrain(args) -> str:
     seeds = [cfg.seed + i for i in range(args.seeds)]
     keys = _keys(seeds)   # a bad seed fails here, before the run directory exists
     run_dir = runio.new_run_dir("pretrain", args.out, args.force)
-    runio.write_config(run_dir, "pretrain", cfg, preset=preset, seeds=seeds)
+    runio.write_config(run_dir, "pretrain", cfg, preset=preset, seeds=seeds,
+                       stopping=_stopping(args))
   policy = make_actor_policy(env.observation_size, env.action_size, cfg.actor_hidden,
                              cfg.layer_norm)
   hp = cfg.hparams()
@@ -125,6 +126,13 @@ def run_groups(cfg, anchors=None) -> list[tuple[str, float]]:
   if not anchors or cfg.method not in ANCHORED_METHODS:
     return [(label, cfg.actor_anchor)]
   return [(f"{label}-anchor{w:g}" if w > 0 else label, float(w)) for w in anchors]
+
+
+def _stopping(args) -> dict:
+  """The options that decide where a run stops, for its config.json (repeating a run stopped at
+  a target or a time limit needs them; ``None`` is off)."""
+  return dict(time_limit_s=args.time_limit, target_return=args.target_return,
+              target_check=args.target_check)
 
 
 def _ckpt_every(args) -> int:
@@ -278,7 +286,7 @@ def transfer(args) -> str:
     runio.write_config(run_dir, "transfer", cfg0, preset=preset, seeds=seeds, directions=dirs,
                        methods=methods, llp=os.path.abspath(llp_dir),
                        configs={m: c.to_dict() for m, c in cfgs.items()},
-                       anchors=list(anchors) if anchors else None,
+                       anchors=list(anchors) if anchors else None, stopping=_stopping(args),
                        **({"llp_archive": os.path.abspath(archive)} if archive else {}))
   batch = [(d, s) for d in dirs for s in seeds]
   writer = runio.MetricsWriter(run_dir)

@@ -82,6 +82,7 @@ def assert_pretrain_run(run_dir, num_seeds, env_name):
   assert set(meta["config"]) == {f.name for f in dataclasses.fields(Config)}
   cfg = Config.from_dict(meta["config"])
   assert cfg.env == env_name and meta["seeds"] == list(range(num_seeds))
+  assert set(meta["stopping"]) == {"time_limit_s", "target_return", "target_check"}
 
   header, rows = read_rows(run_dir)
   assert header == list(METRIC_COLUMNS)
@@ -247,6 +248,8 @@ def test_target_return_stops_the_run_after_the_chunk_that_reached_it(workspace, 
   assert [int(r["env_steps"]) for r in rows] == [3200, 3200, 6400, 6400]
   assert drop_wall(rows[:2]) == drop_wall(full[:2])
   assert os.path.isdir(tmp_path / "t" / "llp")
+  stopping = json.loads((tmp_path / "t" / "config.json").read_text())["stopping"]
+  assert stopping == {"time_limit_s": None, "target_return": -1000.0, "target_check": None}
 
 
 def test_deterministic_adds_xlas_flag_and_keeps_the_users_flags(cache_off_run):
@@ -317,6 +320,7 @@ def test_transfer_takes_the_newest_llp_and_writes_metrics_and_params(workspace, 
   assert meta["llp"] == os.path.abspath(workspace / "runs" / "p")
   assert meta["methods"] == ["hlp", "finetune", "zeroshot"] and meta["directions"] == ["-x"]
   assert meta["config"]["env"] == "point"   # inherited from the LLP
+  assert meta["stopping"] == {"time_limit_s": None, "target_return": None, "target_check": None}
   header, rows = read_rows(transfer_run)
   assert "method" in header and "direction" in header
   assert {r["method"] for r in rows} == {"hlp", "finetune", "zeroshot"}
