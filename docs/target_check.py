@@ -20,13 +20,19 @@ import tarfile
 
 DOCS = os.path.dirname(os.path.abspath(__file__))
 TARGET, LIMIT_S = 6000.0, 125.0
+# sessions whose runs already ran with --target-check (their rows stop at a check's 6,000) from
+# before config.json recorded it ("stopping", since 53673bc): measured, so not replayed (their
+# seeds.py prints them), nor is a run whose config.json records a check
+CHECKED = ("gpu-2026-12-24-s54",)
 
 
 def runs():
   """[(name, config, [(env_steps, eval_return, wall_s)] of the chunk rows)] of every committed
-  single-seed pretraining tarball of the 16,384-env preset."""
+  single-seed pretraining tarball of the 16,384-env preset run without checks."""
   out = []
   for path in sorted(glob.glob(os.path.join(DOCS, "gpu-*", "*.tgz"))):
+    if os.path.basename(os.path.dirname(path)) in CHECKED:
+      continue
     with tarfile.open(path) as tar:
       names = tar.getnames()
       cfgs = [n for n in names if n.endswith("config.json")]
@@ -36,6 +42,8 @@ def runs():
       meta = json.load(tar.extractfile(cfgs[0]))
       rows = list(csv.DictReader(io.TextIOWrapper(tar.extractfile(csvs[0]))))
     cfg = meta.get("config", meta)
+    if (meta.get("stopping") or {}).get("target_check") is not None:
+      continue
     if meta.get("kind") != "pretrain" or cfg.get("num_envs") != 16384 or {
         r["seed"] for r in rows} != {rows[0]["seed"]}:
       continue
