@@ -5,7 +5,8 @@ when it did without. `python docs/target_check.py [D] [CHECK_S]` (default 1000 a
 A chunk's row scores the params of `eval_groups` (4) chunks before, so the params at the end of
 the chunk that gives row i are those that row i + 4 scores. The replay takes row i + 4's value
 as what a check after row i's chunk would have seen (a check runs the final evaluation's
-program, whose episodes start from other states: an estimate, not a measurement), adds CHECK_S
+program on the same params and initial states, whose floating-point path on the GPU differs
+from the chunk's: an estimate, not a measurement), adds CHECK_S
 (the final evaluation's 1.3-1.4 s on an H100 and an H200, 2026-12-24) for every check to every
 later time, and stops a run after the first chunk past 125 s (the runs since the forty-third
 GPU session had that limit; the forty-first's and forty-second's had none but a call's timeout). A check that would need a row

@@ -5,8 +5,9 @@ of the fast preset (seeds 26-37, `--target-return 6000 --target-check 1000 --tra
   its chunks' eval return first passes 2,000, 4,000 and 5,000;
 - its target checks: each check's mean eval return, and where the row that scores the same params
   (four chunks later) came before the run stopped, that row's return and the check minus it in
-  the row's standard errors (its eval_return_stderr in metrics.csv: a row scores a quarter of the
-  eval envs, a check all of them); the seconds the last check took (the final row's wall_s minus the last chunk row's, in metrics.csv,
+  the row's standard errors (its eval_return_stderr in metrics.csv; both score 16 episodes of
+  the same params from the same initial states, in other programs); the seconds the last check
+  took (the final row's wall_s minus the last chunk row's, in metrics.csv,
   where a check stopped the run) and the seconds the short checks added (the chunk rows' wall_s
   steps after a check, minus the median step without one); where a check stopped the run, when
   the row scoring the same params would have come without checks (four median steps later, less
