@@ -2,10 +2,13 @@
 to reuse its readers and rows (a script's printing runs only when it is run itself); and the
 rows that several sessions' scripts print: a pretraining run's, and a transfer comparison's per
 direction."""
+import csv
 import importlib.util
+import io
 import os
 import re
 import statistics
+import tarfile
 
 DOCS = os.path.dirname(os.path.abspath(__file__))
 
@@ -54,6 +57,83 @@ def pretrain_line(log, seed):
              else f"6,000 known after {known.group(2)} s by a target check (at {known.group(1)}), "
              "stopped there" if known else "ran all its env steps")
           + f"; final eval return {float(final.group(2)):,.1f}, done in {final.group(1)} s")
+
+
+CHECK = re.compile(r"target check after chunk (\d+): mean eval return ([\d.]+) at ([\d.]+M) env "
+                   r"steps, below")
+STOP = re.compile(r"target return 6000 reached: mean eval return ([\d.]+) at ([\d.]+M) env steps "
+                  r"\(the params at the chunk's end, checked at once\), known after ([\d.]+)s")
+KNOWN = re.compile(r"target return 6000 reached: mean eval return [\d.]+ at [\d.]+M env steps.*, "
+                   r"known after ([\d.]+)s")
+
+
+def check_metrics(here, call, seed):
+  """A pretraining run's metrics.csv in docs/<session>/call<call>-pre-s<seed>.tgz: the chunk rows'
+  wall_s, the final row's, and {env_steps: eval_return_stderr} of the chunk rows."""
+  with tarfile.open(os.path.join(here, f"call{call}-pre-s{seed}.tgz")) as tar:
+    rows = list(csv.DictReader(io.TextIOWrapper(tar.extractfile(f"pre-s{seed}/metrics.csv"))))
+  stderr = {int(r["env_steps"]): float(r["eval_return_stderr"]) for r in rows[:-1]}
+  return [float(r["wall_s"]) for r in rows[:-1]], float(rows[-1]["wall_s"]), stderr
+
+
+def check_runs(here, calls):
+  """Prints, for each single-seed pretraining run with target checks in ``here`` ({seed: call}:
+  docs/<session>/call<call>-pre-s<seed>.log and .tgz), its row (``pretrain_line``), where its
+  chunks' eval return first passes 2,000, 4,000 and 5,000, its target checks (each check's mean
+  eval return, and where the row that scores the same params four chunks later came before the
+  run stopped, that row's return and the check minus it in the row's standard errors; the
+  seconds the stopping check took and the seconds the short checks added; where a check stopped
+  the run, when the row scoring the same params would have come without checks: four median
+  steps later, less the checks' seconds, an estimate) and its env steps/s at its last five chunks
+  (the fifty-fourth and fifty-fifth GPU sessions' scripts print these). Returns
+  (within: [(seconds, seed)] of the runs that knew 6,000 within 120 s, by a check or a row, how
+  many of those were loaded from the trace cache, how many runs were, the stopping checks'
+  seconds, the check minus row differences)."""
+  within, loaded_within, loaded_runs, gaps, diffs = [], 0, 0, [], []
+  for seed, call in calls.items():
+    log = open(os.path.join(here, f"call{call}-pre-s{seed}.log")).read()
+    print(pretrain_line(log, seed))
+    print("  chunks' eval return first above " + first_above(log))
+    rows = dict((at, v) for v, at in chunk_evals(log))
+    checks = [(int(k), float(v), at) for k, v, at in CHECK.findall(log)]
+    stop = STOP.search(log)
+    chunk_walls, final_wall, stderr = check_metrics(here, call, seed)
+    cells = []
+    for _, value, at in checks:
+      later = rows.get(at)
+      se = next((e for n, e in stderr.items() if f"{n / 1e6:.2f}M" == at), None)
+      cells.append(f"{value:,.1f} at {at}" + (f" (row {later:,.1f}, {value - later:+,.1f}, "
+                                               f"{(value - later) / se:+.1f} s.e.)"
+                                               if later is not None else " (no row)"))
+      if later is not None:
+        diffs.append(value - later)
+    if stop:
+      cells.append(f"{float(stop.group(1)):,.1f} at {stop.group(2)} reached 6,000")
+    # row j comes with chunk j + 4 (it scores chunk j's params), so a check after chunk k falls
+    # between rows k - 4 and k - 3; the first step is left out (it holds no check: from chunk 4 on)
+    steps = {j: b - a for j, (a, b) in enumerate(zip(chunk_walls, chunk_walls[1:])) if j > 0}
+    after = {k - 4 for k, _, _ in checks}
+    plain = [s for j, s in steps.items() if j not in after]
+    extra = [steps[j] - statistics.median(plain) for j in sorted(after) if j in steps and plain]
+    last = f"; the stopping check {final_wall - chunk_walls[-1]:.2f} s" if stop else ""
+    if stop:   # the row scoring the stopping check's params would have come four chunks later
+      rowless = (float(stop.group(3)) - (len(checks) + 1) * statistics.median(extra or [1.43])
+                 + 4 * statistics.median(plain))
+      last += f"; without checks its row would have come at ~{rowless:.1f} s"
+    print(f"  {len(checks) + bool(stop)} target check(s): " + ("; ".join(cells) or "none")
+          + (f"; the short ones added {', '.join(f'{e:+.2f}' for e in extra)} s" if extra else "")
+          + last)
+    rates = [int(r) for r in re.findall(r"(\d+)k steps/s", log)][-5:]
+    print(f"  {min(rates):,}-{max(rates):,}k env steps/s at its last five chunks")
+    if stop:
+      gaps.append(final_wall - chunk_walls[-1])
+    cached = "loaded from the trace cache" in log
+    loaded_runs += cached
+    known = KNOWN.search(log)   # a check's stop or a row's
+    if known and float(known.group(1)) <= 120.0:
+      within.append((float(known.group(1)), seed))
+      loaded_within += cached
+  return within, loaded_within, loaded_runs, gaps, diffs
 
 
 def ret(runs, method, direction, seeds, steps):
