@@ -18,7 +18,7 @@ import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, os.pardir, os.pardir))
-from docs.sessions import CHECK, check_metrics, check_runs, pretrain_line  # noqa: E402
+from docs.sessions import CHECK, KNOWN, check_metrics, check_runs, chunk_evals  # noqa: E402
 from hyperjax.figures import difference_ci  # noqa: E402
 
 COLD = {38: 1}
@@ -37,6 +37,13 @@ def pairs_line(label, diffs):
           f"{binomtest(above, above + below).pvalue:.3f}); {min(diffs):+,.1f} to "
           f"{max(diffs):+,.1f}, mean {d:+,.1f} [95% t {lo:+,.1f}, {hi:+,.1f}]"
           + (" excludes 0" if lo > 0 or hi < 0 else " includes 0"))
+
+
+def passed_in_training(log):
+  """Whether a run passed 6,000 at a chunk row or a target check (not only at its final
+  evaluation, which `pretrain_line`'s "6,000 reached" counts too)."""
+  return (max(v for v, _ in chunk_evals(log)) >= 6000 or KNOWN.search(log) is not None
+          or any(float(v) >= 6000 for _, v, _ in CHECK.findall(log)))
 
 
 _, _, _, _, cold_diffs = check_runs(HERE, COLD)
@@ -61,14 +68,16 @@ print(pairs_line("seeds 39-49 (loaded, checks within 1,000 of 6,000)", diffs))
 print(pairs_line("the fifty-fourth session's seeds 26-37", s54))
 print(pairs_line("all three", cold_diffs + diffs + s54))
 print()
-passed = [s for s, c in {**COLD, **CALLS}.items() if "6,000 reached" in pretrain_line(
-    open(os.path.join(HERE, f"call{c}-pre-s{s}.log")).read(), s)]
+
+
+passed = [s for s, c in {**COLD, **CALLS}.items()
+          if passed_in_training(open(os.path.join(HERE, f"call{c}-pre-s{s}.log")).read())]
 print(f"{len(within)} of {len(CALLS)} loaded runs knew 6,000 within 120 s (seeds "
       + ", ".join(f"{s} after {t} s" for t, s in sorted(within)) + f"); {loaded_within} of the "
       f"{loaded_runs} loaded from the trace cache; seed 38 (cold, never stopping) not within: its "
       "first check above 6,000 is above")
 print(f"stopping checks {min(gaps):.2f}-{max(gaps):.2f} s; {len(passed)} of "
-      f"{len(COLD) + len(CALLS)} passed 6,000 during training (seeds "
+      f"{len(COLD) + len(CALLS)} passed 6,000 during training, at a row or a check (seeds "
       f"{', '.join(map(str, passed))})")
 print(f"all sessions' single-seed runs of the preset: {EARLIER[1] + len(within)} of "
       f"{EARLIER[0] + len(COLD) + len(CALLS)} within 120 s; {EARLIER[2] + len(passed)} passed "
