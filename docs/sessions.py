@@ -76,7 +76,7 @@ def check_metrics(here, call, seed):
   return [float(r["wall_s"]) for r in rows[:-1]], float(rows[-1]["wall_s"]), stderr
 
 
-def check_runs(here, calls):
+def check_runs(here, calls, pairs=None):
   """Prints, for each single-seed pretraining run with target checks in ``here`` ({seed: call}:
   docs/<session>/call<call>-pre-s<seed>.log and .tgz), its row (``pretrain_line``), where its
   chunks' eval return first passes 2,000, 4,000 and 5,000, its target checks (each check's mean
@@ -88,7 +88,8 @@ def check_runs(here, calls):
   (the fifty-fourth and fifty-fifth GPU sessions' scripts print these). Returns
   (within: [(seconds, seed)] of the runs that knew 6,000 within 120 s, by a check or a row, how
   many of those were loaded from the trace cache, how many runs were, the stopping checks'
-  seconds, the check minus row differences)."""
+  seconds, the check minus row differences). ``pairs``: a list to append (row, check minus row)
+  to."""
   within, loaded_within, loaded_runs, gaps, diffs = [], 0, 0, [], []
   for seed, call in calls.items():
     log = open(os.path.join(here, f"call{call}-pre-s{seed}.log")).read()
@@ -107,6 +108,8 @@ def check_runs(here, calls):
                                                if later is not None else " (no row)"))
       if later is not None:
         diffs.append(value - later)
+        if pairs is not None:
+          pairs.append((later, value - later))
     if stop:
       cells.append(f"{float(stop.group(1)):,.1f} at {stop.group(2)} reached 6,000")
     # row j comes with chunk j + 4 (it scores chunk j's params), so a check after chunk k falls

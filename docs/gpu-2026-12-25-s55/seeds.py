@@ -4,7 +4,8 @@ files here: `python docs/gpu-2026-12-25-s55/seeds.py` prints
   after every chunk from the fourth, none stopping the run), its rows as `check_runs` in
   docs/sessions.py prints them, then its check/row pairs (a check and the row that scores the
   same params four chunks later): how many above, below, the mean difference and its 95% t
-  interval, with the fifty-fourth session's five pairs and this session's loaded runs' pairs;
+  interval, with the fifty-fourth session's five pairs and this session's loaded runs' pairs,
+  and split at a row of 4,900 (a split chosen after seeing the pairs);
   the seconds each of its checks added; when its first check above 6,000 came;
 - seeds 39-49 (`--time-limit 125 --target-return 6000 --target-check 1000 --trace-cache`,
   loaded), their rows as the fifty-fourth session's script prints them;
@@ -34,7 +35,7 @@ def pairs_line(label, diffs):
   d, lo, hi = difference_ci(diffs, [0.0] * len(diffs), paired=True)
   above, below = sum(x > 0 for x in diffs), sum(x < 0 for x in diffs)
   return (f"{label}: {len(diffs)} pairs, {above} above, {below} below (sign test p "
-          f"{binomtest(above, above + below).pvalue:.3f}); {min(diffs):+,.1f} to "
+          f"{binomtest(above, above + below).pvalue:.2g}); {min(diffs):+,.1f} to "
           f"{max(diffs):+,.1f}, mean {d:+,.1f} [95% t {lo:+,.1f}, {hi:+,.1f}]"
           + (" excludes 0" if lo > 0 or hi < 0 else " includes 0"))
 
@@ -46,7 +47,8 @@ def passed_in_training(log):
           or any(float(v) >= 6000 for _, v, _ in CHECK.findall(log)))
 
 
-_, _, _, _, cold_diffs = check_runs(HERE, COLD)
+pairs = []   # (row, check minus row) of every pair of both sessions
+_, _, _, _, cold_diffs = check_runs(HERE, COLD, pairs)
 log = open(os.path.join(HERE, "call1-pre-s38.log")).read()
 walls, _, _ = check_metrics(HERE, 1, 38)
 checks = [(int(k), float(v)) for k, v, _ in CHECK.findall(log)]
@@ -59,14 +61,20 @@ print(f"  its first check above 6,000: after chunk {k} ({value:,.1f}), at ~"
       f"{walls[k - 4] + 1.44:.1f} s of its wall clock (the wall_s of the row written with chunk "
       f"{k}, {walls[k - 4]:.1f} s, plus a check's ~1.44 s)")
 print()
-within, loaded_within, loaded_runs, gaps, diffs = check_runs(HERE, CALLS)
+within, loaded_within, loaded_runs, gaps, diffs = check_runs(HERE, CALLS, pairs)
 print()
 with contextlib.redirect_stdout(io.StringIO()):   # the fifty-fourth session's pairs, unprinted
-  s54 = check_runs(os.path.join(HERE, os.pardir, "gpu-2026-12-24-s54"), S54_CALLS)[4]
+  s54 = check_runs(os.path.join(HERE, os.pardir, "gpu-2026-12-24-s54"), S54_CALLS, pairs)[4]
 print(pairs_line("seed 38, a check after every chunk", cold_diffs))
 print(pairs_line("seeds 39-49 (loaded, checks within 1,000 of 6,000)", diffs))
 print(pairs_line("the fifty-fourth session's seeds 26-37", s54))
 print(pairs_line("all three", cold_diffs + diffs + s54))
+# Split where the pairs part (chosen after seeing them, so a sign test's p overstates it): the
+# rows of 4,900 and above, the window where the loaded runs' checks ran, and those below.
+print(pairs_line("rows of 4,900 and above, all three", [d for r, d in pairs if r >= 4900]))
+print(pairs_line("rows of 4,900 and above, seed 38's", [d for r, d in pairs[:len(cold_diffs)]
+                                                        if r >= 4900]))
+print(pairs_line("rows below 4,900 (seed 38's only)", [d for r, d in pairs if r < 4900]))
 print()
 
 
