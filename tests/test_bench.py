@@ -381,6 +381,34 @@ def test_episode_ends_on_a_point_run_and_its_errors(point_llp):
       "episode_ends.py: --seed-index 1 is out of range: the run has 1 seed(s), indices 0..0")
 
 
+def test_eval_programs_scores_the_llp_alike_in_a_check_and_a_row_on_the_point_task(point_llp,
+                                                                                  tmp_path):
+  """experiments/eval_programs.py puts the LLP into the trainer's programs: repeat 0's check is
+  the run's own final evaluation (the same init key, so the same eval states), and on the CPU's
+  point task the row of the staggered chunks (4 groups) scores the LLP to the same digits."""
+  ep = _experiment_module("eval_programs")
+  rows = ep.score(point_llp, repeats=2, eval_every=800, log=lambda *_: None)["default"]
+  final = float(open(os.path.join(point_llp, "metrics.csv")).read().splitlines()[-1]
+                .split(",")[4])
+  assert rows[0]["check"] == pytest.approx(final, abs=1e-3)
+  for r in rows:
+    assert r["row"] == pytest.approx(r["check"], abs=1e-3)
+  assert abs(rows[0]["check"] - rows[1]["check"]) > 0.1   # other initial states
+  s = ep.summary([dict(check=3.0, row=1.0), dict(check=2.0, row=2.0), dict(check=1.0, row=2.0)])
+  assert (s["above"], s["below"], s["equal"], s["mean_diff"]) == (1, 1, 1, pytest.approx(1 / 3))
+  for argv, message in [
+      ([point_llp, "--precisions", "default,fast"],
+       "unknown precision 'fast': expected one of " + ", ".join(ep.PRECISIONS)),
+      ([point_llp, "--repeats", "0"], "--repeats must be positive, got 0"),
+      ([point_llp, "--seed-index", "1"],
+       "--seed-index 1 is out of range: the run has 1 seed(s), indices 0..0"),
+      ([str(tmp_path), "--eval-envs", "-1"], f"{tmp_path} is not a run directory (no config.json)"),
+      ([point_llp, "--eval-envs", "0"], "num_eval_envs must be positive, got 0")]:
+    with pytest.raises(SystemExit) as e:
+      ep.main(argv)
+    assert str(e.value) == f"eval_programs.py: {message}", argv
+
+
 def test_gpu_tune_tiny_runs_variants_then_combines_the_ones_above_the_reference(tmp_path):
   """experiments/gpu_tune.sh at CPU scale: a table row per variant, and COMBINE's pick (the base
   never counts; REF below every run keeps them all) with the flags it ran. EXTRA's --seeds wins

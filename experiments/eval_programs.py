@@ -1,0 +1,164 @@
+"""Does one policy score the same in a chunk's row and in a target check? The trainer's own
+programs, one LLP, side by side.
+
+A chunk row scores a policy snapshot with eval envs stepped in the same batched env step as the
+training envs (``train.chunk``, its episodes staggered over ``eval_groups`` chunks); a target
+check and the final evaluation score the params at a chunk's end with the eval envs alone
+(``train.evaluate``). Both start from the same initial states with the same params and
+observation statistics, so on a CPU they agree to the last digit on the point task; on an H100
+the fifty-fifth GPU session's pairs near 6,000 all had the check higher (BENCHMARKS.md). This
+script puts a pretraining run's LLP into the trainer's programs, compiled from the run's own
+config, and scores it both ways::
+
+  python experiments/eval_programs.py runs/pre --repeats 8 --precisions default,highest
+
+For each of ``--precisions`` (``jax.default_matmul_precision`` while the programs are traced: on
+an H100 ``default`` lets XLA compute a float32 dot in TF32, ``highest`` keeps float32) it
+compiles init, warmup, chunk and evaluate as ``hyperjax pretrain`` does, and for each repeat r
+(init key r: other initial states for the eval and training envs) runs init -> warmup -> the
+learner's actor and observation statistics replaced by the LLP's -> evaluate (the check) ->
+``eval_groups`` chunks, whose last row scores the snapshot the first chunk took, the LLP (the
+row). The training envs act and learn as in a run, so the row's env step is the run's. Prints a
+row per repeat (the check's mean return, the row's, the check minus the row) and per precision
+the differences' mean and 95% t interval, how many above and below, and the row's and the check's
+mean; ``--json`` writes them. ``--eval-envs`` and ``--eval-every`` override the run's
+``num_eval_envs`` and ``eval_every`` (more episodes per repeat; other programs than the run's).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+PRECISIONS = ("default", "high", "highest", "bfloat16", "tensorfloat32", "float32")
+
+
+def parse_precisions(text: str) -> list[str]:
+  names = [p.strip() for p in text.split(",") if p.strip()]
+  if not names:
+    raise ValueError("--precisions is empty: name one or more of " + ", ".join(PRECISIONS))
+  bad = [p for p in names if p not in PRECISIONS]
+  if bad:
+    raise ValueError(f"unknown precision {bad[0]!r}: expected one of {', '.join(PRECISIONS)}")
+  return names
+
+
+def with_llp(state, actor, obs_stats):
+  """``state`` (a batch of one TrainState) with its learner acting as the LLP: the actor params
+  and (unless None) the observation statistics replaced; critics, targets and optimiser states
+  untouched."""
+  one = lambda tree: jax.tree.map(lambda x: jnp.asarray(x)[None], tree)
+  learner = state.learner.replace(policy=one(actor))
+  if obs_stats is not None:
+    learner = learner.replace(obs_stats=one(obs_stats))
+  return state.replace(learner=learner)
+
+
+def score(run_dir: str, seed_index: int = 0, repeats: int = 4, precisions=("default",),
+          eval_envs: int | None = None, eval_every: int | None = None, log=print) -> dict:
+  """{precision: [dict(repeat, check, row, check_stderr, row_stderr)]}; see the module's doc.
+  One-line ValueErrors for a bad run, seed index or override."""
+  from hyperjax.render import load_run_policy
+  from hyperjax.runner import Compiler, stack_hparams
+  if repeats <= 0:
+    raise ValueError(f"--repeats must be positive, got {repeats}")
+  rp = load_run_policy(run_dir, seed_index=seed_index)
+  if rp.method != "pretrain":
+    raise ValueError(f"{run_dir} is a transfer run: the LLP comes from a pretraining run")
+  overrides = {k: v for k, v in dict(num_eval_envs=eval_envs, eval_every=eval_every).items()
+               if v is not None}
+  cfg = dataclasses.replace(rp.cfg, **overrides).validate()
+  hps = stack_hparams([cfg.hparams()])
+  groups = cfg.eval_groups
+  stats = rp.obs_stats if cfg.obs_norm else None
+  out = {}
+  for precision in precisions:
+    with jax.default_matmul_precision(precision):
+      t0 = time.perf_counter()
+      compiler = Compiler()
+      programs = compiler.add(cfg, rp.env, rp.policy, jnp.stack([jax.random.PRNGKey(0)]), hps,
+                              {})
+      compiler.finish()
+      c = programs.compiled
+      log(f"[eval_programs] {precision}: programs compiled in {time.perf_counter() - t0:.1f}s "
+          f"({cfg.num_envs} training envs, {groups} group(s) of {cfg.num_eval_envs} eval envs)")
+      rows = []
+      for r in range(repeats):
+        keys = jnp.stack([jax.random.PRNGKey(r)])
+        state = with_llp(c["warmup"](c["init"](keys, hps, {}), hps, {}), rp.params, stats)
+        check = jax.device_get(c["evaluate"](state, hps, {}))
+        for _ in range(groups):   # the first chunk's snapshot is the LLP; the last one's row
+          state, metrics = c["chunk"](state, hps, {})
+        metrics = jax.device_get(metrics)
+        if not bool(np.asarray(metrics["eval_valid"])[0]):
+          raise RuntimeError("the last chunk's row is not valid: eval_groups miscounted")
+        row = dict(repeat=r, check=float(check["eval_return"][0]),
+                   row=float(metrics["eval_return"][0]),
+                   check_stderr=float(check["eval_return_stderr"][0]),
+                   row_stderr=float(metrics["eval_return_stderr"][0]))
+        rows.append(row)
+        log(f"[eval_programs] {precision} repeat {r}: check {row['check']:.1f}, row "
+            f"{row['row']:.1f}, check - row {row['check'] - row['row']:+.1f}")
+      out[precision] = rows
+  return out
+
+
+def summary(rows: list[dict]) -> dict:
+  """The check minus the row over repeats: mean, its 95% t interval, signs; both means."""
+  from hyperjax.figures import t_mean_ci
+  d = np.array([r["check"] - r["row"] for r in rows])
+  mean, lo, hi = t_mean_ci(d)
+  finite = lambda x: float(x) if np.isfinite(x) else None   # one repeat: no interval (JSON null)
+  return dict(repeats=len(rows), mean_diff=float(mean), ci_low=finite(lo), ci_high=finite(hi),
+              above=int(np.sum(d > 0)), below=int(np.sum(d < 0)), equal=int(np.sum(d == 0)),
+              check_mean=float(np.mean([r["check"] for r in rows])),
+              row_mean=float(np.mean([r["row"] for r in rows])))
+
+
+def _signed(x) -> str:
+  return "-" if x is None else f"{x:+.1f}"
+
+
+def main(argv=None):
+  p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+  p.add_argument("run_dir", help="a pretraining run directory (its config.json and llp/)")
+  p.add_argument("--seed-index", type=int, default=0, help="which of the run's seeds' LLP")
+  p.add_argument("--repeats", type=int, default=4, help="init keys 0..R-1, one pair each")
+  p.add_argument("--precisions", default="default",
+                 help="comma-separated jax_default_matmul_precision values, each compiled apart")
+  p.add_argument("--eval-envs", type=int, default=None, help="override num_eval_envs")
+  p.add_argument("--eval-every", type=int, default=None, help="override eval_every")
+  p.add_argument("--json", default=None, help="also write the rows and summaries here")
+  args = p.parse_args(argv)
+  try:
+    precisions = parse_precisions(args.precisions)
+    result = score(args.run_dir, args.seed_index, args.repeats, precisions, args.eval_envs,
+                   args.eval_every)
+  except ValueError as e:
+    raise SystemExit(f"eval_programs.py: {e}") from None
+  print("| precision | repeats | check (mean) | row (mean) | check - row [95% t] | above / below |")
+  print("|---|---:|---:|---:|---:|---:|")
+  summaries = {}
+  for precision, rows in result.items():
+    s = summaries[precision] = summary(rows)
+    print(f"| {precision} | {s['repeats']} | {s['check_mean']:.1f} | {s['row_mean']:.1f} | "
+          f"{s['mean_diff']:+.1f} [{_signed(s['ci_low'])}, {_signed(s['ci_high'])}] | "
+          f"{s['above']} / {s['below']} |")
+  if args.json:
+    with open(args.json, "w") as f:
+      json.dump(dict(rows=result, summaries=summaries), f, indent=1)
+  return 0
+
+
+if __name__ == "__main__":
+  sys.exit(main())
