@@ -11,26 +11,36 @@ script puts a pretraining run's LLP into the trainer's programs, compiled from t
 config, and scores it both ways::
 
   python experiments/eval_programs.py runs/pre --repeats 8 --precisions default,highest
+  python experiments/eval_programs.py runs/pre --precisions highest --scopes policy,env
 
 For each of ``--precisions`` (``jax.default_matmul_precision`` while the programs are traced: on
-an H100 ``default`` lets XLA compute a float32 dot in TF32, ``highest`` keeps float32) it
-compiles init, warmup, chunk and evaluate as ``hyperjax pretrain`` does, and for each repeat r
-(init key r: other initial states for the eval and training envs) runs init -> warmup -> the
-learner's actor and observation statistics replaced by the LLP's -> evaluate (the check) ->
-``eval_groups`` chunks, whose last row scores the snapshot the first chunk took, the LLP (the
-row). The training envs act and learn as in a run, so the row's env step is the run's. Prints a
-row per repeat (the check's mean return, the row's, the check minus the row) and per precision
-the differences' mean and 95% t interval, how many above and below, and the row's and the check's
-mean; ``--json`` writes them. ``--eval-envs`` and ``--eval-every`` override the run's
-``num_eval_envs`` and ``eval_every`` (more episodes per repeat; other programs than the run's).
+an H100 ``default`` lets XLA compute a float32 dot in TF32, ``highest`` keeps float32) and each
+of ``--scopes`` (where that precision applies: ``all``, the whole programs; ``policy``, only the
+policy's forward passes, acting and in the actor's loss; ``env``, only the env's step, MJX's
+physics; the rest at the default precision) it compiles init, warmup, chunk and evaluate as
+``hyperjax pretrain`` does, and for each repeat r (init key r: other initial states for the eval
+and training envs) runs init -> warmup -> the learner's actor and observation statistics
+replaced by the LLP's -> evaluate (the check) -> ``eval_groups`` chunks, whose last row scores
+the snapshot the first chunk took, the LLP (the row). The training envs act and learn as in a
+run, so the row's env step is the run's. Prints a row per repeat (the check's mean return, the
+row's, the check minus the row, the seconds of the check and of a chunk) and per setting
+(``highest``, ``highest@policy``, ``highest@env``; ``default`` once, whatever the scopes) the
+differences' mean and 95% t interval, how many above and below, the row's and the check's mean,
+and the median seconds of a check and of a chunk (the programs' cost at that setting). As each
+program is lowered it counts its dots by precision (logged: where a setting's float32 reached).
+``--json`` writes the rows, the summaries and the counts. ``--eval-envs`` and ``--eval-every``
+override the run's ``num_eval_envs`` and ``eval_every`` (more episodes per repeat; other
+programs than the run's).
 """
 
 from __future__ import annotations
 
 import argparse
+import collections
 import dataclasses
 import json
 import os
+import re
 import sys
 import time
 
@@ -41,6 +51,7 @@ import jax.numpy as jnp
 import numpy as np
 
 PRECISIONS = ("default", "high", "highest", "bfloat16", "tensorfloat32", "float32")
+SCOPES = ("all", "policy", "env")
 
 
 def parse_precisions(text: str) -> list[str]:
@@ -51,6 +62,76 @@ def parse_precisions(text: str) -> list[str]:
   if bad:
     raise ValueError(f"unknown precision {bad[0]!r}: expected one of {', '.join(PRECISIONS)}")
   return names
+
+
+def parse_scopes(text: str) -> list[str]:
+  names = [p.strip() for p in text.split(",") if p.strip()]
+  if not names:
+    raise ValueError("--scopes is empty: name one or more of " + ", ".join(SCOPES))
+  bad = [p for p in names if p not in SCOPES]
+  if bad:
+    raise ValueError(f"unknown scope {bad[0]!r}: expected one of {', '.join(SCOPES)}")
+  return names
+
+
+def settings(precisions, scopes) -> list[tuple[str, str, str]]:
+  """(label, precision, scope) for each precision and scope; ``default`` once (its scopes are
+  the same programs)."""
+  out = []
+  for precision in precisions:
+    for scope in (["all"] if precision == "default" else scopes):
+      label = precision if scope == "all" else f"{precision}@{scope}"
+      if label not in [o[0] for o in out]:
+        out.append((label, precision, scope))
+  return out
+
+
+def under(precision: str, fn):
+  """``fn`` traced with ``jax.default_matmul_precision(precision)``: its dots carry that
+  precision in whatever program traces it (the context is read as each dot is traced)."""
+  def traced(*args, **kwargs):
+    with jax.default_matmul_precision(precision):
+      return fn(*args, **kwargs)
+  return traced
+
+
+class StepUnder:
+  """``env`` whose ``step`` is traced at ``precision`` (``under``); everything else its own."""
+
+  def __init__(self, env, precision: str):
+    self._env, self.step = env, under(precision, env.step)
+
+  def __getattr__(self, name):
+    return getattr(self._env, name)
+
+
+def scoped(env, policy, precision: str, scope: str):
+  """The env and policy whose parts in ``scope`` trace at ``precision`` (``all``: neither
+  wrapped, the caller traces everything under it)."""
+  if scope == "policy":
+    return env, policy._replace(apply=under(precision, policy.apply))
+  if scope == "env":
+    return StepUnder(env, precision), policy
+  return env, policy
+
+
+_DOT = re.compile(r"stablehlo\.dot_general\b[^\n]*")
+_PRECISION = re.compile(r"precision = \[(\w+), (\w+)\]")
+
+
+def dot_precisions(text: str) -> dict:
+  """{precision: count} over the ``dot_general`` ops of a lowered program's StableHLO text (the
+  left operand's precision; ``unset`` where a dot names none)."""
+  counts = collections.Counter()
+  for line in _DOT.findall(text):
+    m = _PRECISION.search(line)
+    counts[m.group(1) if m else "unset"] += 1
+  return dict(sorted(counts.items()))
+
+
+def _fmt_dots(dots: dict) -> str:
+  return "; ".join(f"{name} " + ", ".join(f"{k} {v}" for k, v in counts.items())
+                   for name, counts in dots.items())
 
 
 def with_llp(state, actor, obs_stats):
@@ -65,11 +146,26 @@ def with_llp(state, actor, obs_stats):
 
 
 def score(run_dir: str, seed_index: int = 0, repeats: int = 4, precisions=("default",),
-          eval_envs: int | None = None, eval_every: int | None = None, log=print) -> dict:
-  """{precision: [dict(repeat, check, row, check_stderr, row_stderr)]}; see the module's doc.
-  One-line ValueErrors for a bad run, seed index or override."""
+          eval_envs: int | None = None, eval_every: int | None = None, log=print,
+          scopes=("all",), dots: dict | None = None) -> dict:
+  """{setting: [dict(repeat, check, row, check_stderr, row_stderr)]}, a setting per precision
+  and scope (``settings``); see the module's doc. ``dots``, a dict, gets {setting: {program:
+  dot_precisions}}, read from each program as it is lowered. One-line ValueErrors for a bad run,
+  seed index or override."""
   from hyperjax.render import load_run_policy
   from hyperjax.runner import Compiler, stack_hparams
+
+  class Counting(Compiler):
+    """A Compiler that counts each program's dots by precision before compiling it."""
+
+    def __init__(self):
+      super().__init__()
+      self.counted = {}
+
+    def _submit(self, programs, name, lowered):
+      self.counted[name] = dot_precisions(lowered.as_text())
+      super()._submit(programs, name, lowered)
+
   if repeats <= 0:
     raise ValueError(f"--repeats must be positive, got {repeats}")
   rp = load_run_policy(run_dir, seed_index=seed_index)
@@ -82,47 +178,61 @@ def score(run_dir: str, seed_index: int = 0, repeats: int = 4, precisions=("defa
   groups = cfg.eval_groups
   stats = rp.obs_stats if cfg.obs_norm else None
   out = {}
-  for precision in precisions:
-    with jax.default_matmul_precision(precision):
+  for label, precision, scope in settings(precisions, scopes):
+    env, policy = scoped(rp.env, rp.policy, precision, scope)
+    with jax.default_matmul_precision(precision if scope == "all" else "default"):
       t0 = time.perf_counter()
-      compiler = Compiler()
-      programs = compiler.add(cfg, rp.env, rp.policy, jnp.stack([jax.random.PRNGKey(0)]), hps,
-                              {})
+      compiler = Counting()
+      programs = compiler.add(cfg, env, policy, jnp.stack([jax.random.PRNGKey(0)]), hps, {})
       compiler.finish()
       c = programs.compiled
-      log(f"[eval_programs] {precision}: programs compiled in {time.perf_counter() - t0:.1f}s "
-          f"({cfg.num_envs} training envs, {groups} group(s) of {cfg.num_eval_envs} eval envs)")
+      counted = {n: compiler.counted[n] for n in ("chunk", "evaluate")}
+      if dots is not None:
+        dots[label] = counted
+      log(f"[eval_programs] {label}: programs compiled in {time.perf_counter() - t0:.1f}s "
+          f"({cfg.num_envs} training envs, {groups} group(s) of {cfg.num_eval_envs} eval envs); "
+          f"dots: {_fmt_dots(counted)}")
       rows = []
       for r in range(repeats):
         keys = jnp.stack([jax.random.PRNGKey(r)])
         state = with_llp(c["warmup"](c["init"](keys, hps, {}), hps, {}), rp.params, stats)
+        jax.block_until_ready(state)
+        t_check = time.perf_counter()
         check = jax.device_get(c["evaluate"](state, hps, {}))
+        t_chunks = time.perf_counter()
         for _ in range(groups):   # the first chunk's snapshot is the LLP; the last one's row
           state, metrics = c["chunk"](state, hps, {})
         metrics = jax.device_get(metrics)
+        t_end = time.perf_counter()
         if not bool(np.asarray(metrics["eval_valid"])[0]):
           raise RuntimeError("the last chunk's row is not valid: eval_groups miscounted")
         row = dict(repeat=r, check=float(check["eval_return"][0]),
                    row=float(metrics["eval_return"][0]),
                    check_stderr=float(check["eval_return_stderr"][0]),
-                   row_stderr=float(metrics["eval_return_stderr"][0]))
+                   row_stderr=float(metrics["eval_return_stderr"][0]),
+                   check_s=t_chunks - t_check, chunk_s=(t_end - t_chunks) / groups)
         rows.append(row)
-        log(f"[eval_programs] {precision} repeat {r}: check {row['check']:.1f}, row "
-            f"{row['row']:.1f}, check - row {row['check'] - row['row']:+.1f}")
-      out[precision] = rows
+        log(f"[eval_programs] {label} repeat {r}: check {row['check']:.1f}, row "
+            f"{row['row']:.1f}, check - row {row['check'] - row['row']:+.1f} (check "
+            f"{row['check_s']:.2f}s, chunks {row['chunk_s']:.2f}s each)")
+      out[label] = rows
   return out
 
 
 def summary(rows: list[dict]) -> dict:
-  """The check minus the row over repeats: mean, its 95% t interval, signs; both means."""
+  """The check minus the row over repeats: mean, its 95% t interval, signs; both means; the
+  median seconds of a check and of a chunk (None where the rows hold no times)."""
   from hyperjax.figures import t_mean_ci
   d = np.array([r["check"] - r["row"] for r in rows])
   mean, lo, hi = t_mean_ci(d)
   finite = lambda x: float(x) if np.isfinite(x) else None   # one repeat: no interval (JSON null)
+  times = lambda k: [r[k] for r in rows if k in r]
+  median = lambda k: float(np.median(times(k))) if times(k) else None
   return dict(repeats=len(rows), mean_diff=float(mean), ci_low=finite(lo), ci_high=finite(hi),
               above=int(np.sum(d > 0)), below=int(np.sum(d < 0)), equal=int(np.sum(d == 0)),
               check_mean=float(np.mean([r["check"] for r in rows])),
-              row_mean=float(np.mean([r["row"] for r in rows])))
+              row_mean=float(np.mean([r["row"] for r in rows])),
+              check_s=median("check_s"), chunk_s=median("chunk_s"))
 
 
 def _signed(x) -> str:
@@ -136,27 +246,32 @@ def main(argv=None):
   p.add_argument("--repeats", type=int, default=4, help="init keys 0..R-1, one pair each")
   p.add_argument("--precisions", default="default",
                  help="comma-separated jax_default_matmul_precision values, each compiled apart")
+  p.add_argument("--scopes", default="all",
+                 help="where a precision other than default applies: all, policy, env "
+                      "(comma-separated, each compiled apart)")
   p.add_argument("--eval-envs", type=int, default=None, help="override num_eval_envs")
   p.add_argument("--eval-every", type=int, default=None, help="override eval_every")
   p.add_argument("--json", default=None, help="also write the rows and summaries here")
   args = p.parse_args(argv)
   try:
-    precisions = parse_precisions(args.precisions)
+    precisions, scopes = parse_precisions(args.precisions), parse_scopes(args.scopes)
+    dots = {}
     result = score(args.run_dir, args.seed_index, args.repeats, precisions, args.eval_envs,
-                   args.eval_every)
+                   args.eval_every, scopes=scopes, dots=dots)
   except ValueError as e:
     raise SystemExit(f"eval_programs.py: {e}") from None
-  print("| precision | repeats | check (mean) | row (mean) | check - row [95% t] | above / below |")
-  print("|---|---:|---:|---:|---:|---:|")
+  print("| setting | repeats | check (mean) | row (mean) | check - row [95% t] | above / below "
+        "| check s | chunk s |")
+  print("|---|---:|---:|---:|---:|---:|---:|---:|")
   summaries = {}
-  for precision, rows in result.items():
-    s = summaries[precision] = summary(rows)
-    print(f"| {precision} | {s['repeats']} | {s['check_mean']:.1f} | {s['row_mean']:.1f} | "
+  for label, rows in result.items():
+    s = summaries[label] = summary(rows)
+    print(f"| {label} | {s['repeats']} | {s['check_mean']:.1f} | {s['row_mean']:.1f} | "
           f"{s['mean_diff']:+.1f} [{_signed(s['ci_low'])}, {_signed(s['ci_high'])}] | "
-          f"{s['above']} / {s['below']} |")
+          f"{s['above']} / {s['below']} | {s['check_s']:.2f} | {s['chunk_s']:.2f} |")
   if args.json:
     with open(args.json, "w") as f:
-      json.dump(dict(rows=result, summaries=summaries), f, indent=1)
+      json.dump(dict(rows=result, summaries=summaries, dots=dots), f, indent=1)
   return 0
 
 

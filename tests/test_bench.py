@@ -394,12 +394,52 @@ def test_eval_programs_scores_the_llp_alike_in_a_check_and_a_row_on_the_point_ta
   for r in rows:
     assert r["row"] == pytest.approx(r["check"], abs=1e-3)
   assert abs(rows[0]["check"] - rows[1]["check"]) > 0.1   # other initial states
+  # float32 dots in the policy only, or in the env's step only: the CPU has no TF32, so the same
+  # scores; the policy's dots (acting, the actor's loss) HIGHEST, the critics' DEFAULT. The point
+  # task's step has no dot (Ant's MJX step has 56, all DEFAULT in a run).
+  dots = {}
+  scoped = ep.score(point_llp, repeats=1, eval_every=800, precisions=("highest",),
+                    scopes=("policy", "env"), dots=dots, log=lambda *_: None)
+  assert list(scoped) == ["highest@policy", "highest@env"]
+  for label in scoped:
+    assert scoped[label][0]["row"] == pytest.approx(rows[0]["row"], abs=1e-3), label
+    assert scoped[label][0]["check"] == pytest.approx(rows[0]["check"], abs=1e-3), label
+  assert dots["highest@policy"]["evaluate"] == {"HIGHEST": 3}   # the actor's three layers
+  chunk = dots["highest@policy"]["chunk"]
+  assert chunk["HIGHEST"] > 0 and chunk["DEFAULT"] > 0 and set(chunk) == {"HIGHEST", "DEFAULT"}
+  assert dots["highest@env"]["evaluate"] == {"DEFAULT": 3}
+  assert dots["highest@env"]["chunk"] == {"DEFAULT": sum(chunk.values())}
+  assert [s[0] for s in ep.settings(["default", "highest"], ["all", "policy", "env"])] == [
+      "default", "highest", "highest@policy", "highest@env"]
+  assert ep.settings(["default"], ["policy", "env"]) == [("default", "default", "all")]
+
+  class Stub:   # an env whose step is one dot: StepUnder traces only it at the precision
+    action_size = 2
+
+    def step(self, state, action):
+      return state @ action
+
+  env = ep.StepUnder(Stub(), "highest")
+  text = jax.jit(env.step).lower(jnp.ones((2, 2)), jnp.ones((2,))).as_text()
+  assert env.action_size == 2 and ep.dot_precisions(text) == {"HIGHEST": 1}
+  assert ep.dot_precisions(jax.jit(Stub().step).lower(jnp.ones((2, 2)), jnp.ones((2,)))
+                           .as_text()) == {"DEFAULT": 1}
+  assert ep.dot_precisions("stablehlo.dot_general %a, %b, contracting_dims = [1] x [0]\n"
+                           "%2 = stablehlo.dot_general %a, %b, precision = [HIGH, HIGH]\n") == {
+      "HIGH": 1, "unset": 1}
   s = ep.summary([dict(check=3.0, row=1.0), dict(check=2.0, row=2.0), dict(check=1.0, row=2.0)])
   assert (s["above"], s["below"], s["equal"], s["mean_diff"]) == (1, 1, 1, pytest.approx(1 / 3))
+  assert s["check_s"] is None and s["chunk_s"] is None   # rows without times
+  assert all(r["check_s"] > 0 and r["chunk_s"] > 0 for r in rows)
+  timed = ep.summary([dict(check=1.0, row=1.0, check_s=t, chunk_s=2 * t) for t in (3.0, 1.0, 2.0)])
+  assert (timed["check_s"], timed["chunk_s"]) == (2.0, 4.0)   # medians
   for argv, message in [
       ([point_llp, "--precisions", "default,fast"],
        "unknown precision 'fast': expected one of " + ", ".join(ep.PRECISIONS)),
       ([point_llp, "--repeats", "0"], "--repeats must be positive, got 0"),
+      ([point_llp, "--scopes", "policy,nope"],
+       "unknown scope 'nope': expected one of all, policy, env"),
+      ([point_llp, "--scopes", " , "], "--scopes is empty: name one or more of all, policy, env"),
       ([point_llp, "--seed-index", "1"],
        "--seed-index 1 is out of range: the run has 1 seed(s), indices 0..0"),
       ([str(tmp_path), "--eval-envs", "-1"], f"{tmp_path} is not a run directory (no config.json)"),
