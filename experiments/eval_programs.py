@@ -28,9 +28,11 @@ row's, the check minus the row, the seconds of the check and of a chunk) and per
 differences' mean and 95% t interval, how many above and below, the row's and the check's mean,
 and the median seconds of a check and of a chunk (the programs' cost at that setting). As each
 program is lowered it counts its dots by precision (logged: where a setting's float32 reached).
-``--json`` writes the rows, the summaries and the counts. ``--eval-envs`` and ``--eval-every``
-override the run's ``num_eval_envs`` and ``eval_every`` (more episodes per repeat; other
-programs than the run's).
+``--json`` writes the rows, the summaries and the counts. ``--eval-envs``, ``--eval-every``,
+``--eval-step`` and ``--eval-precision`` override the run's ``num_eval_envs``, ``eval_every``,
+``eval_step`` and ``eval_precision`` (more episodes per repeat; the eval envs stepped apart
+from the training envs, at their batch size in a check; the trainer's float32 evaluation:
+other programs than the run's).
 """
 
 from __future__ import annotations
@@ -147,7 +149,8 @@ def with_llp(state, actor, obs_stats):
 
 def score(run_dir: str, seed_index: int = 0, repeats: int = 4, precisions=("default",),
           eval_envs: int | None = None, eval_every: int | None = None, log=print,
-          scopes=("all",), dots: dict | None = None) -> dict:
+          scopes=("all",), dots: dict | None = None, eval_step: str | None = None,
+          eval_precision: str | None = None) -> dict:
   """{setting: [dict(repeat, check, row, check_stderr, row_stderr)]}, a setting per precision
   and scope (``settings``); see the module's doc. ``dots``, a dict, gets {setting: {program:
   dot_precisions}}, read from each program as it is lowered. One-line ValueErrors for a bad run,
@@ -171,7 +174,8 @@ def score(run_dir: str, seed_index: int = 0, repeats: int = 4, precisions=("defa
   rp = load_run_policy(run_dir, seed_index=seed_index)
   if rp.method != "pretrain":
     raise ValueError(f"{run_dir} is a transfer run: the LLP comes from a pretraining run")
-  overrides = {k: v for k, v in dict(num_eval_envs=eval_envs, eval_every=eval_every).items()
+  overrides = {k: v for k, v in dict(num_eval_envs=eval_envs, eval_every=eval_every,
+                                     eval_step=eval_step, eval_precision=eval_precision).items()
                if v is not None}
   cfg = dataclasses.replace(rp.cfg, **overrides).validate()
   hps = stack_hparams([cfg.hparams()])
@@ -251,13 +255,18 @@ def main(argv=None):
                       "(comma-separated, each compiled apart)")
   p.add_argument("--eval-envs", type=int, default=None, help="override num_eval_envs")
   p.add_argument("--eval-every", type=int, default=None, help="override eval_every")
+  p.add_argument("--eval-step", default=None, help="override eval_step (shared or apart)")
+  p.add_argument("--eval-precision", default=None,
+                 help="override eval_precision (default or highest: the trainer's own float32 "
+                      "evaluation, rows and checks)")
   p.add_argument("--json", default=None, help="also write the rows and summaries here")
   args = p.parse_args(argv)
   try:
     precisions, scopes = parse_precisions(args.precisions), parse_scopes(args.scopes)
     dots = {}
     result = score(args.run_dir, args.seed_index, args.repeats, precisions, args.eval_envs,
-                   args.eval_every, scopes=scopes, dots=dots)
+                   args.eval_every, scopes=scopes, dots=dots, eval_step=args.eval_step,
+                   eval_precision=args.eval_precision)
   except ValueError as e:
     raise SystemExit(f"eval_programs.py: {e}") from None
   print("| setting | repeats | check (mean) | row (mean) | check - row [95% t] | above / below "

@@ -21,6 +21,8 @@ PAPER_METHODS = ("hlp", "finetune", "scratch", "zeroshot")   # what --method all
 ANCHORED_METHODS = ("hlp", "finetune")   # what actor_anchor applies to: one frozen LLP's action
 ENV_OVERLAPS = ("off", "delay", "stream")
 WARMUP_ACTIONS = ("uniform", "policy")
+EVAL_PRECISIONS = ("default", "highest")
+EVAL_STEPS = ("shared", "apart")
 # An eval episode may span at most this many chunks (the staggered groups of eval envs).
 MAX_EVAL_GROUPS = 8
 
@@ -89,6 +91,15 @@ class Config:
                             "the two are independent); stream (delay, with the env step put on a "
                             "second GPU stream, to run beside the updates; aborts inside XLA "
                             "on jax 0.11.2's GPU backend)")
+  eval_precision: str = _field("default", "matmul precision of the deterministic evaluation "
+                               "(the chunk rows' eval envs, target checks, the final "
+                               "evaluation): default (on an H100, float32 dots in TF32) or "
+                               "highest (float32: the policy's forward pass and MJX's step); "
+                               "highest steps the eval envs apart (eval_step), the training "
+                               "envs and updates keep the default")
+  eval_step: str = _field("shared", "how a chunk steps its eval envs: shared (in the training "
+                          "envs' batched env step) or apart (a step of their own, as a target "
+                          "check's; forced by eval_precision highest)")
   # Traced hyperparameters (may be vmapped over).
   actor_lr: float = _field(3e-4, "Adam learning rate of the actor (LLP or HLP)", True)
   critic_lr: float = _field(3e-4, "Adam learning rate of the critics", True)
@@ -250,6 +261,12 @@ class Config:
     if self.env_overlap not in ENV_OVERLAPS:
       raise ValueError(f"unknown env_overlap {self.env_overlap!r}: expected one of "
                        f"{', '.join(ENV_OVERLAPS)}")
+    if self.eval_precision not in EVAL_PRECISIONS:
+      raise ValueError(f"unknown eval_precision {self.eval_precision!r}: expected one of "
+                       f"{', '.join(EVAL_PRECISIONS)}")
+    if self.eval_step not in EVAL_STEPS:
+      raise ValueError(f"unknown eval_step {self.eval_step!r}: expected one of "
+                       f"{', '.join(EVAL_STEPS)}")
     if self.critic_dtype not in ("float32", "bfloat16"):
       raise ValueError(f"unknown critic_dtype {self.critic_dtype!r}: expected float32 or bfloat16")
     if self.critic_atoms < 0 or self.critic_atoms == 1:

@@ -79,6 +79,18 @@ def on_gpu_stream(fn: Callable, stream: int) -> Callable:
   return call
 
 
+def at_precision(precision: str, fn: Callable) -> Callable:
+  """``fn`` traced under ``jax.default_matmul_precision(precision)`` (read as each dot is
+  traced, so it holds inside any program that traces ``fn``); ``default``: ``fn`` itself."""
+  if precision == "default":
+    return fn
+
+  def traced(*args, **kwargs):
+    with jax.default_matmul_precision(precision):
+      return fn(*args, **kwargs)
+  return traced
+
+
 def _eval_metrics(ret, speed_sum, task_vel_sum, length):
   n = ret.shape[0]
   stderr = jnp.std(ret, ddof=1) / jnp.sqrt(n) if n > 1 else jnp.zeros(())
@@ -165,6 +177,12 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
   # the chunk and the evaluation (the same avals per env): tracing MJX is half of lowering the
   # four programs. XLA inlines the call; the numbers are the same.
   step_fn = jax.vmap(jax.jit(env.step))
+  # The deterministic evaluation at ``eval_precision``: its policy's forward passes and, stepped
+  # apart from the training envs' (``eval_step``), its envs' physics.
+  eval_apply = at_precision(cfg.eval_precision, policy.apply)
+  eval_apart = cfg.eval_step == "apart" or cfg.eval_precision != "default"
+  eval_step_fn = (step_fn if cfg.eval_precision == "default"
+                  else jax.vmap(jax.jit(at_precision(cfg.eval_precision, env.step))))
   stats_of = (lambda learner: learner.obs_stats) if cfg.obs_norm else (lambda learner: None)
 
   def init(key, hp: HParams, frozen) -> TrainState:
@@ -268,8 +286,8 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
     """Each group's snapshot acting deterministically on its eval envs' observations."""
     if groups == 1:   # the one snapshot as it is: no vmap over a size-1 axis in the program
       first = lambda tree: jax.tree.map(lambda x: x[0], tree)
-      return policy.apply(first(evaluation.policy), frozen, obs, first(evaluation.obs_stats))
-    act = jax.vmap(policy.apply, in_axes=(0, None, 0, 0))
+      return eval_apply(first(evaluation.policy), frozen, obs, first(evaluation.obs_stats))
+    act = jax.vmap(eval_apply, in_axes=(0, None, 0, 0))
     obs = obs.reshape((groups, num_eval) + obs.shape[1:])
     action = act(evaluation.policy, frozen, obs, evaluation.obs_stats)
     return action.reshape((num_eval_all,) + action.shape[2:])
@@ -308,7 +326,14 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
       # chunk 14.2 s against 10.8 s now, the same numbers).
       learner = with_stats(state.learner, state.env_state)
       with jax.named_scope("env_step"):
-        next_env_state = chunk_step(state.env_state, action)
+        if eval_apart:   # the training envs' step, then the eval envs' own
+          part = lambda lo, hi: jax.tree.map(lambda x: x[lo:hi], state.env_state)
+          next_env_state = jax.tree.map(
+              lambda a, b: jnp.concatenate([a, b]),
+              chunk_step(part(0, num_envs), action[:num_envs]),
+              eval_step_fn(part(num_envs, None), action[num_envs:]))
+        else:
+          next_env_state = chunk_step(state.env_state, action)
       row = transition(state.env_state, next_env_state, action)
       with jax.named_scope("learn"):
         learner, metrics = learn(learner, state.buffer, frozen, hp, key_updates,
@@ -360,7 +385,7 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
 
     def body(carry, _):
       env_state, ret, speed, task_vel, length, alive = carry
-      env_state = step_fn(env_state, policy.apply(params, frozen, env_state.obs, stats))
+      env_state = eval_step_fn(env_state, eval_apply(params, frozen, env_state.obs, stats))
       ret = ret + alive * env_state.reward
       speed = speed + alive * env_state.metrics["speed"]
       task_vel = task_vel + alive * env_state.metrics["task_velocity"]

@@ -399,7 +399,8 @@ def test_eval_programs_scores_the_llp_alike_in_a_check_and_a_row_on_the_point_ta
   # task's step has no dot (Ant's MJX step has 56, all DEFAULT in a run).
   dots = {}
   scoped = ep.score(point_llp, repeats=1, eval_every=800, precisions=("highest",),
-                    scopes=("policy", "env"), dots=dots, log=lambda *_: None)
+                    scopes=("policy", "env"), dots=dots, log=lambda *_: None,
+                    eval_step="apart")   # the eval envs stepped apart: the same scores too
   assert list(scoped) == ["highest@policy", "highest@env"]
   for label in scoped:
     assert scoped[label][0]["row"] == pytest.approx(rows[0]["row"], abs=1e-3), label
@@ -443,7 +444,9 @@ def test_eval_programs_scores_the_llp_alike_in_a_check_and_a_row_on_the_point_ta
       ([point_llp, "--seed-index", "1"],
        "--seed-index 1 is out of range: the run has 1 seed(s), indices 0..0"),
       ([str(tmp_path), "--eval-envs", "-1"], f"{tmp_path} is not a run directory (no config.json)"),
-      ([point_llp, "--eval-envs", "0"], "num_eval_envs must be positive, got 0")]:
+      ([point_llp, "--eval-envs", "0"], "num_eval_envs must be positive, got 0"),
+      ([point_llp, "--eval-step", "split"],
+       "unknown eval_step 'split': expected one of shared, apart")]:
     with pytest.raises(SystemExit) as e:
       ep.main(argv)
     assert str(e.value) == f"eval_programs.py: {message}", argv

@@ -8,6 +8,7 @@ eval returns: a wrong key or a skipped update moves them by orders of magnitude 
 
 import dataclasses
 import os
+import re
 import types
 
 import chex
@@ -163,6 +164,56 @@ def test_staggered_eval_leaves_training_bitwise_unchanged():
   assert sorted(runs) == [1, 4]
   chex.assert_trees_all_equal(runs[4][0].learner, runs[1][0].learner)
   chex.assert_trees_all_equal(runs[4][1]["final"], runs[1][1]["final"])
+
+
+@pytest.mark.fusion_emitters
+def test_eval_apart_and_in_float32_leave_every_number_bitwise_unchanged_on_the_cpu():
+  """``eval_step="apart"`` steps the eval envs in a step of their own; ``eval_precision=
+  "highest"`` also traces the evaluation's policy and env step with float32 dots (HIGHEST),
+  the training envs' step and the updates left at DEFAULT. The CPU has no TF32, and an env's
+  step does not depend on the batch it is stepped in, so the whole state (learner, envs, eval
+  accumulators), the rows and the final evaluation are bitwise the default's. An env that
+  multiplies its action by the identity, a dot, shows where the step's precision goes (only
+  lowered). Bitwise with XLA's default emitters (``fusion_emitters``): the older ones part
+  programs of other structure by ~1e-8."""
+  from hyperjax.train import at_precision
+
+  class DotStep:   # the point env with a dot in its step (the point task's own has none)
+    def __init__(self, env):
+      self._env = env
+
+    def __getattr__(self, name):
+      return getattr(self._env, name)
+
+    def step(self, state, action):
+      return self._env.step(state, action @ jnp.eye(action.shape[-1]))
+
+  def dots(text):
+    precisions = re.findall(r"stablehlo\.dot_general\b[^\n]*precision = \[(\w+),", text)
+    return {p: precisions.count(p) for p in set(precisions)}
+
+  runs, counts = {}, {}
+  for name, kw in [("default", {}), ("apart", dict(eval_step="apart")),
+                   ("highest", dict(eval_precision="highest"))]:
+    cfg, env, policy = _setup(steps=6_400, eval_every=800, **kw)
+    for step_env in (DotStep(env), env):   # the point env's own program runs
+      lowered = jax.jit(make_train(cfg, step_env, policy).train).lower(
+          jax.random.PRNGKey(0), cfg.hparams(), {})
+      counts[name, step_env is env] = dots(lowered.as_text())
+    runs[name] = lowered.compile()(jax.random.PRNGKey(0), cfg.hparams(), {})
+  assert set(counts["default", True]) == set(counts["apart", False]) == {"DEFAULT"}
+  plain, dotted = counts["highest", True], counts["highest", False]
+  assert plain["HIGHEST"] > 0 and plain["DEFAULT"] > 0   # the evaluation's policy; the rest
+  assert dotted["HIGHEST"] > plain["HIGHEST"]            # and the eval envs' step
+  assert dotted["DEFAULT"] > plain["DEFAULT"]            # the training envs' step stays
+  assert sum(dotted.values()) == sum(counts["apart", False].values())   # the same dots
+  assert int(jnp.sum(runs["default"][1]["chunks"]["eval_valid"])) == 1
+  for name in ("apart", "highest"):
+    chex.assert_trees_all_equal(runs[name], runs["default"])
+  assert at_precision("default", _setup) is _setup   # default: the function itself, unwrapped
+  for field, bad in (("eval_precision", "tf32"), ("eval_step", "split")):
+    with pytest.raises(ValueError, match=f"unknown {field} '{bad}': expected one of"):
+      make_config("smoke", env="point", **{field: bad})
 
 
 def test_target_check_stops_once_the_params_at_a_chunks_end_reach_the_target(monkeypatch):
