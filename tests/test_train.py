@@ -173,10 +173,10 @@ def test_eval_apart_and_in_float32_leave_point_numbers_bitwise_unchanged_on_the_
   the training envs' step and the updates left at DEFAULT. The CPU has no TF32, and the point
   env's step (no dot) does not depend on the batch it is stepped in, so the whole state
   (learner, envs, eval accumulators), the rows and the final evaluation are bitwise the
-  default's. (Ant's MJX step does: at a batch of N training envs against N + 16 G it parts in
-  the last bits on the CPU too, and a smoke run's rows part from there.) An env that
-  multiplies its action by the identity, a dot, shows where the step's precision goes (only
-  lowered). Bitwise with XLA's default emitters (``fusion_emitters``): the older ones part
+  default's. (Ant's MJX step does: at a batch of N training envs against N plus the eval
+  envs it parts in the last bits on the CPU too, and a smoke run's rows part from there.) An
+  env that multiplies its action by the identity, a dot, shows where the step's precision goes
+  (only lowered). Bitwise with XLA's default emitters (``fusion_emitters``): the older ones part
   programs of other structure by ~1e-8."""
   from hyperjax.train import at_precision
 
