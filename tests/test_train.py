@@ -171,10 +171,11 @@ def test_eval_apart_and_in_float32_leave_point_numbers_bitwise_unchanged_on_the_
   """``eval_step="apart"`` steps the eval envs in a step of their own; ``eval_precision=
   "highest"`` also traces the evaluation's policy and env step with float32 dots (HIGHEST),
   the training envs' step and the updates left at DEFAULT. The CPU has no TF32, and the point
-  env's step (no dot) does not depend on the batch it is stepped in, so the whole state
-  (learner, envs, eval accumulators), the rows and the final evaluation are bitwise the
-  default's. (Ant's MJX step does: at a batch of N training envs against N plus the eval
-  envs it parts in the last bits on the CPU too, and a smoke run's rows part from there.) An
+  env's step (no dot) does not depend on the batch it is stepped in, so with highest (apart
+  and float32) the whole state (learner, envs, eval accumulators), the rows and the final
+  evaluation are bitwise the default's. (Ant's MJX step does: at a batch of N training envs
+  against N plus the eval envs it parts in the last bits on the CPU too, and a smoke run's rows
+  part from there.) An
   env that multiplies its action by the identity, a dot, shows where the step's precision goes
   (only lowered). Bitwise with XLA's default emitters (``fusion_emitters``): the older ones part
   programs of other structure by ~1e-8."""
@@ -194,15 +195,18 @@ def test_eval_apart_and_in_float32_leave_point_numbers_bitwise_unchanged_on_the_
     precisions = re.findall(r"stablehlo\.dot_general\b[^\n]*precision = \[(\w+),", text)
     return {p: precisions.count(p) for p in set(precisions)}
 
+  # Lowered: default with the point env, apart with the dot, highest with both; run: default
+  # and highest (on the CPU, apart's arithmetic: the eval envs stepped apart).
   runs, counts = {}, {}
-  for name, kw in [("default", {}), ("apart", dict(eval_step="apart")),
-                   ("highest", dict(eval_precision="highest"))]:
+  for name, kw, envs in [("default", {}, ("plain",)), ("apart", dict(eval_step="apart"), ("dot",)),
+                         ("highest", dict(eval_precision="highest"), ("dot", "plain"))]:
     cfg, env, policy = _setup(steps=6_400, eval_every=800, **kw)
-    for step_env in (DotStep(env), env):   # the point env's own program runs
-      lowered = jax.jit(make_train(cfg, step_env, policy).train).lower(
-          jax.random.PRNGKey(0), cfg.hparams(), {})
-      counts[name, step_env is env] = dots(lowered.as_text())
-    runs[name] = lowered.compile()(jax.random.PRNGKey(0), cfg.hparams(), {})
+    for which in envs:
+      lowered = jax.jit(make_train(cfg, DotStep(env) if which == "dot" else env, policy).train
+                        ).lower(jax.random.PRNGKey(0), cfg.hparams(), {})
+      counts[name, which == "plain"] = dots(lowered.as_text())
+    if "plain" in envs:   # the point env's own program runs
+      runs[name] = lowered.compile()(jax.random.PRNGKey(0), cfg.hparams(), {})
   assert set(counts["default", True]) == set(counts["apart", False]) == {"DEFAULT"}
   plain, dotted = counts["highest", True], counts["highest", False]
   assert plain["HIGHEST"] > 0 and plain["DEFAULT"] > 0   # the evaluation's policy; the rest
@@ -210,8 +214,7 @@ def test_eval_apart_and_in_float32_leave_point_numbers_bitwise_unchanged_on_the_
   assert dotted["DEFAULT"] > plain["DEFAULT"]            # the training envs' step stays
   assert sum(dotted.values()) == sum(counts["apart", False].values())   # the same dots
   assert int(jnp.sum(runs["default"][1]["chunks"]["eval_valid"])) == 1
-  for name in ("apart", "highest"):
-    chex.assert_trees_all_equal(runs[name], runs["default"])
+  chex.assert_trees_all_equal(runs["highest"], runs["default"])
   assert at_precision("default", _setup) is _setup   # default: the function itself, unwrapped
   for field, bad in (("eval_precision", "tf32"), ("eval_step", "split")):
     with pytest.raises(ValueError, match=f"unknown {field} '{bad}': expected one of"):
