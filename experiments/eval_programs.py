@@ -24,7 +24,8 @@ replaced by the LLP's -> evaluate (the check) -> ``eval_groups`` chunks, whose l
 the snapshot the first chunk took, the LLP (the row). The training envs act and learn as in a
 run, so the row's env step is the run's. Prints a row per repeat (the check's mean return, the
 row's, the check minus the row, the seconds of the check and of a chunk) and per setting
-(``highest``, ``highest@policy``, ``highest@env``; ``default`` once, whatever the scopes) the
+(``highest``, ``highest@policy``, ``highest@env``; ``default`` once, whatever the scopes; each
+with ``+eval_step=apart`` or ``+eval_precision=highest`` where those are overridden) the
 differences' mean and 95% t interval, how many above and below, the row's and the check's mean,
 and the median seconds of a check and of a chunk (the programs' cost at that setting). As each
 program is lowered it counts its dots by precision (logged: where a setting's float32 reached).
@@ -182,7 +183,11 @@ def score(run_dir: str, seed_index: int = 0, repeats: int = 4, precisions=("defa
   groups = cfg.eval_groups
   stats = rp.obs_stats if cfg.obs_norm else None
   out = {}
+  # The trainer's own evaluation options, where overridden, name every setting too.
+  suffix = "".join(f"+{k}={v}" for k, v in (("eval_step", eval_step),
+                                            ("eval_precision", eval_precision)) if v is not None)
   for label, precision, scope in settings(precisions, scopes):
+    label += suffix
     env, policy = scoped(rp.env, rp.policy, precision, scope)
     with jax.default_matmul_precision(precision if scope == "all" else "default"):
       t0 = time.perf_counter()

@@ -401,15 +401,16 @@ def test_eval_programs_scores_the_llp_alike_in_a_check_and_a_row_on_the_point_ta
   scoped = ep.score(point_llp, repeats=1, eval_every=800, precisions=("highest",),
                     scopes=("policy", "env"), dots=dots, log=lambda *_: None,
                     eval_step="apart")   # the eval envs stepped apart: the same scores too
-  assert list(scoped) == ["highest@policy", "highest@env"]
+  assert list(scoped) == ["highest@policy+eval_step=apart", "highest@env+eval_step=apart"]
   for label in scoped:
     assert scoped[label][0]["row"] == pytest.approx(rows[0]["row"], abs=1e-3), label
     assert scoped[label][0]["check"] == pytest.approx(rows[0]["check"], abs=1e-3), label
-  assert dots["highest@policy"]["evaluate"] == {"HIGHEST": 3}   # the actor's three layers
-  chunk = dots["highest@policy"]["chunk"]
+  policy_dots, env_dots = (dots[f"highest@{s}+eval_step=apart"] for s in ("policy", "env"))
+  assert policy_dots["evaluate"] == {"HIGHEST": 3}   # the actor's three layers
+  chunk = policy_dots["chunk"]
   assert chunk["HIGHEST"] > 0 and chunk["DEFAULT"] > 0 and set(chunk) == {"HIGHEST", "DEFAULT"}
-  assert dots["highest@env"]["evaluate"] == {"DEFAULT": 3}
-  assert dots["highest@env"]["chunk"] == {"DEFAULT": sum(chunk.values())}
+  assert env_dots["evaluate"] == {"DEFAULT": 3}
+  assert env_dots["chunk"] == {"DEFAULT": sum(chunk.values())}
   assert [s[0] for s in ep.settings(["default", "highest"], ["all", "policy", "env"])] == [
       "default", "highest", "highest@policy", "highest@env"]
   assert ep.settings(["default"], ["policy", "env"]) == [("default", "default", "all")]
