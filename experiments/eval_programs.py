@@ -89,20 +89,13 @@ def settings(precisions, scopes) -> list[tuple[str, str, str]]:
   return out
 
 
-def under(precision: str, fn):
-  """``fn`` traced with ``jax.default_matmul_precision(precision)``: its dots carry that
-  precision in whatever program traces it (the context is read as each dot is traced)."""
-  def traced(*args, **kwargs):
-    with jax.default_matmul_precision(precision):
-      return fn(*args, **kwargs)
-  return traced
-
-
 class StepUnder:
-  """``env`` whose ``step`` is traced at ``precision`` (``under``); everything else its own."""
+  """``env`` whose ``step`` is traced at ``precision`` (``train.at_precision``); everything else
+  its own."""
 
   def __init__(self, env, precision: str):
-    self._env, self.step = env, under(precision, env.step)
+    from hyperjax.train import at_precision
+    self._env, self.step = env, at_precision(precision, env.step)
 
   def __getattr__(self, name):
     return getattr(self._env, name)
@@ -112,7 +105,8 @@ def scoped(env, policy, precision: str, scope: str):
   """The env and policy whose parts in ``scope`` trace at ``precision`` (``all``: neither
   wrapped, the caller traces everything under it)."""
   if scope == "policy":
-    return env, policy._replace(apply=under(precision, policy.apply))
+    from hyperjax.train import at_precision
+    return env, policy._replace(apply=at_precision(precision, policy.apply))
   if scope == "env":
     return StepUnder(env, precision), policy
   return env, policy
