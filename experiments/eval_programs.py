@@ -57,23 +57,14 @@ PRECISIONS = ("default", "high", "highest", "bfloat16", "tensorfloat32", "float3
 SCOPES = ("all", "policy", "env")
 
 
-def parse_precisions(text: str) -> list[str]:
+def parse_names(text: str, option: str, noun: str, allowed) -> list[str]:
+  """``--option a,b`` as a list of names from ``allowed``; one-line ValueErrors otherwise."""
   names = [p.strip() for p in text.split(",") if p.strip()]
   if not names:
-    raise ValueError("--precisions is empty: name one or more of " + ", ".join(PRECISIONS))
-  bad = [p for p in names if p not in PRECISIONS]
+    raise ValueError(f"{option} is empty: name one or more of " + ", ".join(allowed))
+  bad = [p for p in names if p not in allowed]
   if bad:
-    raise ValueError(f"unknown precision {bad[0]!r}: expected one of {', '.join(PRECISIONS)}")
-  return names
-
-
-def parse_scopes(text: str) -> list[str]:
-  names = [p.strip() for p in text.split(",") if p.strip()]
-  if not names:
-    raise ValueError("--scopes is empty: name one or more of " + ", ".join(SCOPES))
-  bad = [p for p in names if p not in SCOPES]
-  if bad:
-    raise ValueError(f"unknown scope {bad[0]!r}: expected one of {', '.join(SCOPES)}")
+    raise ValueError(f"unknown {noun} {bad[0]!r}: expected one of {', '.join(allowed)}")
   return names
 
 
@@ -153,17 +144,6 @@ def score(run_dir: str, seed_index: int = 0, repeats: int = 4, precisions=("defa
   from hyperjax.render import load_run_policy
   from hyperjax.runner import Compiler, stack_hparams
 
-  class Counting(Compiler):
-    """A Compiler that counts each program's dots by precision before compiling it."""
-
-    def __init__(self):
-      super().__init__()
-      self.counted = {}
-
-    def _submit(self, programs, name, lowered):
-      self.counted[name] = dot_precisions(lowered.as_text())
-      super()._submit(programs, name, lowered)
-
   if repeats <= 0:
     raise ValueError(f"--repeats must be positive, got {repeats}")
   rp = load_run_policy(run_dir, seed_index=seed_index)
@@ -185,11 +165,17 @@ def score(run_dir: str, seed_index: int = 0, repeats: int = 4, precisions=("defa
     env, policy = scoped(rp.env, rp.policy, precision, scope)
     with jax.default_matmul_precision(precision if scope == "all" else "default"):
       t0 = time.perf_counter()
-      compiler = Counting()
+      counted = {}   # the chunk's and the evaluation's dots by precision, as they are lowered
+
+      def count(name, lowered):
+        if name in ("chunk", "evaluate"):
+          counted[name] = dot_precisions(lowered.as_text())
+
+      compiler = Compiler(on_lowered=count)
       programs = compiler.add(cfg, env, policy, jnp.stack([jax.random.PRNGKey(0)]), hps, {})
       compiler.finish()
       c = programs.compiled
-      counted = {n: compiler.counted[n] for n in ("chunk", "evaluate")}
+      counted = {n: counted[n] for n in ("chunk", "evaluate")}   # in that order
       if dots is not None:
         dots[label] = counted
       log(f"[eval_programs] {label}: programs compiled in {time.perf_counter() - t0:.1f}s "
@@ -261,7 +247,8 @@ def main(argv=None):
   p.add_argument("--json", default=None, help="also write the rows and summaries here")
   args = p.parse_args(argv)
   try:
-    precisions, scopes = parse_precisions(args.precisions), parse_scopes(args.scopes)
+    precisions = parse_names(args.precisions, "--precisions", "precision", PRECISIONS)
+    scopes = parse_names(args.scopes, "--scopes", "scope", SCOPES)
     dots = {}
     result = score(args.run_dir, args.seed_index, args.repeats, precisions, args.eval_envs,
                    args.eval_every, scopes=scopes, dots=dots, eval_step=args.eval_step,

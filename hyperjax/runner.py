@@ -162,10 +162,12 @@ class Compiler:
 
   ``compiler_options`` go to XLA for every program compiled here, as ``jax.jit``'s own
   (``{"xla_backend_optimization_level": 1}``, say); XLA rejects an unknown one when it
-  compiles.
+  compiles. ``on_lowered(name, lowered)``, where given, sees each program as it is lowered,
+  before it compiles (``experiments/eval_programs.py`` counts its dots by precision).
   """
 
-  def __init__(self, max_workers: int | None = None, compiler_options: dict | None = None):
+  def __init__(self, max_workers: int | None = None, compiler_options: dict | None = None,
+               on_lowered: Callable | None = None):
     # XLA's compiler is itself multi-threaded: about one compile per two cores. On this
     # project's 2-core CPU one worker (tracing overlapping one compile) was fastest: 44.1 s for
     # the cpu preset's four programs, against 48.9 s one after the other and 50.3 s with 8.
@@ -174,10 +176,13 @@ class Compiler:
     self._t0 = time.perf_counter()
     self._pool = ThreadPoolExecutor(max_workers=max_workers)
     self._options = dict(compiler_options) if compiler_options else None
+    self._on_lowered = on_lowered
     self._jobs = []
     self._batches = []
 
   def _submit(self, programs, name, lowered):
+    if self._on_lowered is not None:
+      self._on_lowered(name, lowered)
     compile_ = functools.partial(lowered.compile, compiler_options=self._options)
     self._jobs.append((programs, name, self._pool.submit(compile_)))
 
