@@ -17,7 +17,7 @@ COMMON = $(call opt,PRESET,--preset) $(call opt,SEEDS,--seeds) $(call opt,STEPS,
          $(if $(FORCE),--force,) $(if $(QUIET),--quiet,) $(if $(DETERMINISTIC),--deterministic,) \
          $(ARGS)
 
-.PHONY: test pretrain transfer transfer-all sweep figures bench render osmesa clean
+.PHONY: test pretrain transfer transfer-all sweep figures bench render evaluate osmesa clean
 
 $(STAMP): pyproject.toml
 	@test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
@@ -69,6 +69,11 @@ render: $(DEPS) osmesa
 	$(PY_RUN) -m hyperjax render --run '$(RUN)' $(call opt,DIR,--dir) $(call opt,OUT,--out) \
 	  $(call opt,METHOD,--method) $(call opt,SEED_INDEX,--seed-index) $(call opt,STEPS,--steps) \
 	  $(call opt,FRAME_EVERY,--frame-every) $(call opt,WIDTH,--width) $(ARGS)
+
+evaluate: $(DEPS)
+	$(PY_RUN) -m hyperjax evaluate --run $(RUN) $(call opt,DIR,--dir) $(call opt,METHOD,--method) \
+	  $(call opt,SEED_INDEX,--seed-index) $(call opt,EPISODES,--episodes) $(call opt,JSON,--json) \
+	  $(ARGS)
 
 clean:
 	rm -rf .pytest_cache build *.egg-info

@@ -1,4 +1,5 @@
-"""Command line: ``hyperjax pretrain | transfer | figures | render`` (also ``python -m hyperjax``).
+"""Command line: ``hyperjax pretrain | transfer | figures | render | evaluate`` (also
+``python -m hyperjax``).
 
 Every ``Config`` field is an option (``--batch-size`` for ``batch_size``) whose help text is the
 field's own ``doc``: one source of truth. Bad input ends in a one-line message and exit code 2,
@@ -171,7 +172,7 @@ def _add_run_options(parser, presets: str, seeds_help: str) -> None:
 def build_parser() -> argparse.ArgumentParser:
   parser = _Parser(prog="hyperjax", description="Hyper-archical RL: pretrain an LLP with twin-critic "
                    "DDPG on the Ant source task, transfer with a hypernetwork HLP.")
-  sub = parser.add_subparsers(dest="command", metavar="{pretrain,transfer,figures,render}",
+  sub = parser.add_subparsers(dest="command", metavar="{pretrain,transfer,figures,render,evaluate}",
                               parser_class=_Parser)
   sub.required = True
   presets = ", ".join(PRESETS)
@@ -229,6 +230,35 @@ def build_parser() -> argparse.ArgumentParser:
   r.add_argument("--width", type=_parse_int, default=None,
                  help="Ant frame width in pixels, height 3/4 of it (default: 640 for MP4, 320 "
                  "for GIF)")
+
+  e = sub.add_parser("evaluate", help="score a trained policy with many deterministic episodes",
+                     description="Mean return (and its standard error, min, max, episode "
+                     "length, speed, task velocity) of a pretrain or transfer run's policy over "
+                     "--episodes deterministic episodes, from initial states drawn with "
+                     "--episode-seed: the same states for every policy scored.")
+  e.add_argument("--run", required=True, nargs="+", metavar="RUN",
+                 help="pretrain or transfer run directories, or .tgz, .tar.gz or .tar archives "
+                 "of pretrain runs (several: a line each; runs alike but for their seed share "
+                 "one compiled program)")
+  e.add_argument("--dir", default=None, help="target direction (default: the run's own)")
+  e.add_argument("--method", default=None,
+                 help="method to score from a transfer run (default: its first)")
+  e.add_argument("--seed-index", default="0", metavar="I|all",
+                 help="which seed of the run, or all (default: 0)")
+  e.add_argument("--episodes", type=_parse_int, default=None,
+                 help="episodes per policy, one vmapped program (default: 256)")
+  e.add_argument("--run-states", action="store_true",
+                 help="a pretrain run: its own eval envs' first states, its num_eval_envs "
+                 "episodes (its final evaluation again)")
+  e.add_argument("--episode-seed", type=_parse_int, default=0,
+                 help="seed of the episodes' initial states (default: 0)")
+  e.add_argument("--steps", type=_parse_int, default=None,
+                 help="episode steps (default: the run's episode length)")
+  e.add_argument("--precision", default="default",
+                 help="default, or highest: the policy and the env step with float32 dots "
+                 "(default: default)")
+  e.add_argument("--json", default=None, help="also write the summaries and every episode's "
+                 "return and length here")
   return parser
 
 
@@ -367,6 +397,9 @@ def main(argv=None) -> int:
     elif args.command == "render":
       from hyperjax.render import render_command
       render_command(args)
+    elif args.command == "evaluate":
+      from hyperjax.evaluate import evaluate_command
+      evaluate_command(args)
   except (UsageError, ValueError) as e:
     sys.stderr.write(f"hyperjax: error: {e}\n")
     return 2

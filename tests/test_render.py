@@ -257,3 +257,107 @@ def test_ant_is_rendered_offscreen_from_mjx_states():
   assert all(np.any(a[:-3] != b[:-3]) for a, b in zip(frames[:-1], frames[1:]))  # bar aside
   with pytest.raises(ValueError, match="15 coordinates"):
     render.render_frames(episode.qpos[:, :7], 48, 64)
+
+
+# hyperjax evaluate -------------------------------------------------------------------------------
+
+def test_evaluate_from_the_runs_own_states_gives_its_final_evaluation(pretrain_run, tmp_path,
+                                                                      capsys):
+  import csv
+  import json
+  out = tmp_path / "scores.json"
+  assert main(["evaluate", "--run", str(pretrain_run), "--run-states", "--json", str(out)]) == 0
+  final = list(csv.DictReader(open(pretrain_run / "metrics.csv")))[-1]
+  (scored,) = json.load(open(out))["policies"]
+  assert (scored["method"], scored["direction"], scored["seed"]) == ("pretrain", "any", 0)
+  assert scored["episodes"] == len(scored["episode_returns"]) == 10
+  for ours, theirs in (("mean_return", "eval_return"), ("stderr", "eval_return_stderr"),
+                       ("speed", "eval_speed"), ("mean_length", "eval_length")):
+    assert scored[ours] == pytest.approx(float(final[theirs]), rel=1e-4), ours
+  line = capsys.readouterr().out
+  assert line.startswith("pretrain, direction any, seed 0: return ") and "over 10 episodes" in line
+
+
+def test_evaluate_episodes_are_the_render_rollouts_of_their_keys(pretrain_run, tmp_path):
+  import json
+  from hyperjax.evaluate import episode_keys
+  out = tmp_path / "scores.json"
+  for precision in ("default", "highest"):
+    assert main(["evaluate", "--run", str(pretrain_run), "--dir", "-y", "--episodes", "3",
+                 "--steps", "20", "--episode-seed", "5", "--precision", precision,
+                 "--json", str(out)]) == 0
+    (scored,) = json.load(open(out))["policies"]
+    spec = render.load_run_policy(str(pretrain_run), direction="-y")
+    episodes = [render.rollout(spec.cfg, spec.env, spec.policy, spec.params, spec.frozen,
+                               spec.obs_stats, 20, "-y", key) for key in episode_keys(5, 3)]
+    np.testing.assert_allclose(scored["episode_returns"], [e.ret for e in episodes], rtol=1e-5)
+    assert scored["episode_lengths"] == [e.length for e in episodes]
+    assert len(set(scored["episode_returns"])) == 3   # three initial states, three returns
+
+
+def test_evaluate_counts_rewards_until_termination():
+  from hyperjax.evaluate import Scores, make_scores
+  env = EpisodeAutoReset(PointMass(arena=0.3, reset_noise_scale=0.0), 100)
+  push_x = Policy(None, lambda params, frozen, obs, stats: jnp.array([1.0, 0.0]), None)
+  scores_fn = make_scores(env, push_x, 50)
+  scores = Scores(*(np.asarray(x) for x in scores_fn(
+      {}, {}, None, jnp.array([0.0, 1.0, 0.0]), jax.random.split(jax.random.PRNGKey(0), 2))))
+  # v = 0.4, 0.76, 1.084, 1.3756 along +x (test_rollout_stops_at_termination); p leaves at step 4
+  np.testing.assert_allclose(scores.ret, [3.2196, 3.2196], rtol=1e-5)   # sum of v - 0.1
+  np.testing.assert_array_equal(scores.length, [4, 4])
+  np.testing.assert_allclose(scores.speed, [0.9049] * 2, rtol=1e-5)
+  np.testing.assert_allclose(scores.task_velocity, [0.9049] * 2, rtol=1e-5)
+  s = scores.summary(50)
+  assert (s["episodes"], s["ended_early"], s["stderr"]) == (2, 2, 0.0)
+
+
+def test_evaluate_scores_every_seed_of_a_transfer_run(pretrain_run, tmp_path, capsys):
+  run = tmp_path / "scratch"
+  _fake_transfer_run(run, pretrain_run, "scratch", ["+x"], [0, 1])
+  assert main(["evaluate", "--run", str(run), "--seed-index", "all", "--episodes", "4",
+               "--steps", "10"]) == 0
+  lines = capsys.readouterr().out.splitlines()
+  assert [line.split(":")[0] for line in lines] == ["scratch, direction +x, seed 0",
+                                                    "scratch, direction +x, seed 1"]
+  assert lines[0].split(":")[1] != lines[1].split(":")[1]   # two params, two scores
+
+
+@pytest.mark.parametrize("bad, message", [
+    (["--episodes", "0"], "--episodes must be between 1 and 65536, got 0"),
+    (["--seed-index", "first"], "--seed-index must be an integer or all, got 'first'"),
+    (["--seed-index", "3"], "--seed-index 3 is out of range"),
+    (["--precision", "low"], "--precision must be one of default, highest, got 'low'"),
+    (["--run-states", "--episodes", "8"], "--run-states scores the run's own eval episodes"),
+    (["--run-states", "--dir", "+x"], "--run-states applies to a pretrain run's own task"),
+    (["--json", "{tmp}/no/such/folder/s.json"], "its folder"),
+    (["--steps", "-1"], "--steps must be positive, got -1"),
+])
+def test_evaluate_rejects_bad_input_in_one_line(pretrain_run, tmp_path, capsys, bad, message):
+  args = [a.replace("{tmp}", str(tmp_path)) for a in bad]
+  assert main(["evaluate", "--run", str(pretrain_run), *args]) == 2
+  captured = capsys.readouterr()
+  assert captured.err.startswith("hyperjax: error: ") and captured.err.count("\n") == 1
+  assert message in captured.err and captured.out == ""
+  assert os.listdir(tmp_path) == []
+  assert main(["evaluate", "--run", ""]) == 2
+  assert "--run is empty" in capsys.readouterr().err
+
+
+def test_evaluate_runs_alike_but_for_their_seed_share_one_program(pretrain_run, tmp_path,
+                                                                  monkeypatch, capsys):
+  import shutil
+  from hyperjax import evaluate
+  built = []
+  make_scores = evaluate.make_scores
+  monkeypatch.setattr(evaluate, "make_scores",
+                      lambda *a, **k: built.append(a) or make_scores(*a, **k))
+  again = tmp_path / "again"
+  shutil.copytree(pretrain_run, again)
+  scratch = tmp_path / "scratch"
+  _fake_transfer_run(scratch, pretrain_run, "scratch", ["+x"], [0])
+  assert main(["evaluate", "--run", str(pretrain_run), str(again), str(scratch), "--episodes",
+               "2", "--steps", "5"]) == 0
+  assert len(built) == 2   # the pretrain run's program twice, the transfer run's once
+  lines = capsys.readouterr().out.splitlines()
+  assert [line.split(": ")[0] for line in lines] == [str(pretrain_run), str(again), str(scratch)]
+  assert lines[0].split(": ", 1)[1] == lines[1].split(": ", 1)[1]   # one policy, one score

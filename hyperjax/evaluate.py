@@ -1,0 +1,200 @@
+"""Score a trained policy with many episodes: ``hyperjax evaluate --run RUN``.
+
+A run's rows and its final evaluation each score a policy with ``num_eval_envs`` episodes (16 in
+the ``fast`` preset): a standard error of tens to hundreds near the solve threshold, where one
+episode that falls moves the mean by hundreds. ``evaluate`` loads the policy of a pretrain run
+(the LLP: its actor and observation statistics) or of a transfer run (one method's params for a
+direction and seed), as ``hyperjax render`` does, and plays ``--episodes`` deterministic episodes
+(no exploration noise) of the run's episode length in one vmapped ``lax.scan``, from initial
+states drawn with ``PRNGKey(--episode-seed)``: the same states for every policy scored, so two
+seeds, methods or runs compare paired. Each episode's return, length, mean speed and mean
+velocity along the task direction are counted as the trainer's evaluation counts them (rewards
+until the first terminal step; a truncated episode runs the full length). One line per policy on
+stdout; ``--json`` also writes every episode's numbers. ``--run-states`` scores a pretrain run's
+policy from the run's own eval envs' first states instead (its ``num_eval_envs`` episodes): the
+run's final evaluation again, a check that the saved policy is the one the run scored.
+
+``--run`` takes several runs, and ``--seed-index all`` every seed of each: runs alike but for
+their seed (the same config, method and episode length) share one compiled program; ``--precision
+highest`` traces the policy and the env step with float32 dots (on an H100 JAX's default lets
+XLA compute a float32 dot in TF32), as the trainer's ``--eval-precision highest`` does.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from hyperjax import runio
+
+MAX_EPISODES = 1 << 16
+PRECISIONS = ("default", "highest")
+
+
+class Scores(NamedTuple):
+  """Per-episode numbers of one policy (arrays of shape (episodes,))."""
+  ret: np.ndarray            # sum of rewards up to and including the first terminal step
+  length: np.ndarray         # steps counted (the episode length unless it terminated)
+  speed: np.ndarray          # mean planar speed over the counted steps
+  task_velocity: np.ndarray  # mean velocity along the task direction over the counted steps
+
+  def summary(self, steps: int) -> dict:
+    """Mean return, its standard error (ddof 1; 0 for one episode), min, max, mean length, how
+    many episodes ended before ``steps``, mean speed and task velocity."""
+    n = self.ret.shape[0]
+    ret = self.ret.astype(np.float64)
+    return dict(episodes=int(n), mean_return=float(ret.mean()),
+                stderr=float(ret.std(ddof=1) / np.sqrt(n)) if n > 1 else 0.0,
+                min_return=float(ret.min()), max_return=float(ret.max()),
+                mean_length=float(self.length.mean()),
+                ended_early=int(np.sum(self.length < steps)),
+                speed=float(self.speed.mean()), task_velocity=float(self.task_velocity.mean()))
+
+
+def make_scores(env, policy, steps: int, precision: str = "default"):
+  """A jitted ``scores_fn(params, frozen, obs_stats, task, keys) -> (ret, length, speed,
+  task_velocity)``, each of shape ``keys.shape[:1]``: one deterministic episode of ``steps``
+  steps of the unwrapped env (``envs.episode_env``: no time limit, no auto-reset) per key, from
+  ``env.reset(key, task)``, its sums masked after the first terminal step as in
+  ``train.evaluate``. ``precision``: ``highest`` traces the policy and the env step with float32
+  dots."""
+  from hyperjax.envs import episode_env
+  from hyperjax.train import at_precision
+  if steps <= 0:
+    raise ValueError(f"--steps must be positive, got {steps}")
+  base = episode_env(env)
+  apply = at_precision(precision, policy.apply)
+  step = at_precision(precision, base.step)
+
+  def one(params, frozen, obs_stats, task, key):
+    state = base.reset(key, task)
+
+    def body(carry, _):
+      state, ret, speed, task_vel, length, alive = carry
+      state = step(state, apply(params, frozen, state.obs, obs_stats))
+      ret = ret + alive * state.reward
+      speed = speed + alive * state.metrics["speed"]
+      task_vel = task_vel + alive * state.metrics["task_velocity"]
+      length = length + alive
+      alive = alive * (1.0 - state.done)
+      return (state, ret, speed, task_vel, length, alive), None
+
+    zero = jnp.zeros(())
+    carry, _ = jax.lax.scan(body, (state, zero, zero, zero, zero, zero + 1.0), None, length=steps)
+    _, ret, speed, task_vel, length, _ = carry
+    counted = jnp.maximum(length, 1.0)
+    return ret, length, speed / counted, task_vel / counted
+
+  return jax.jit(jax.vmap(one, in_axes=(None, None, None, None, 0)))
+
+
+def episode_keys(seed: int, episodes: int) -> jax.Array:
+  """The initial states' keys: episode i starts from ``jax.random.split(PRNGKey(seed),
+  episodes)[i]`` (so the first k of n episodes are not the k of a shorter run: a fixed set per
+  count)."""
+  return jax.random.split(jax.random.PRNGKey(seed), episodes)
+
+
+def run_eval_keys(cfg, seed: int) -> jax.Array:
+  """The keys a pretrain run drew its eval envs' first states from (``train.make_train``'s
+  ``init`` with ``PRNGKey(seed)``): scored from them, a run's policy gives its final evaluation
+  again."""
+  _, key_env, _, _ = jax.random.split(jax.random.PRNGKey(seed), 4)
+  return jax.random.split(key_env, cfg.num_envs + cfg.num_eval_envs)[cfg.num_envs:]
+
+
+def _seed_indices(text: str, run_dir: str) -> list[int]:
+  if text.strip().lower() == "all":
+    meta = runio.read_config(run_dir)
+    seeds = meta.get("seeds")
+    if not seeds:   # an older pretrain run: as many seeds as its LLP holds
+      from hyperjax import checkpoint
+      _, frozen = checkpoint.load_llp(run_dir)
+      seeds = range(len(jax.tree.leaves(frozen)[0]))
+    return list(range(len(seeds)))
+  try:
+    return [int(text)]
+  except ValueError:
+    raise ValueError(f"--seed-index must be an integer or all, got {text!r}") from None
+
+
+def evaluate_command(args, log=print) -> list[dict]:
+  """``hyperjax evaluate`` (module docstring): a line per policy; returns their summaries (each
+  with its method, direction, seed and, with --json, its episodes)."""
+  from hyperjax.render import load_run_policy
+  from hyperjax.envs import task_vector
+  run_states = getattr(args, "run_states", False)
+  if run_states and args.episodes is not None:
+    raise ValueError("--run-states scores the run's own eval episodes: drop --episodes")
+  args.episodes = 256 if args.episodes is None else args.episodes
+  if not 1 <= args.episodes <= MAX_EPISODES:
+    raise ValueError(f"--episodes must be between 1 and {MAX_EPISODES}, got {args.episodes}")
+  if args.steps is not None and args.steps <= 0:
+    raise ValueError(f"--steps must be positive, got {args.steps}")
+  if args.precision not in PRECISIONS:
+    raise ValueError(f"--precision must be one of {', '.join(PRECISIONS)}, got "
+                     f"{args.precision!r}")
+  runs = [args.run] if isinstance(args.run, str) else list(args.run)
+  if not runs or not all(r.strip() for r in runs):   # `make evaluate` without RUN=
+    raise ValueError("--run is empty: name a pretrain or transfer run directory "
+                     "(make evaluate RUN=runs/<run>)")
+  if args.json:
+    folder = os.path.dirname(os.path.abspath(args.json))
+    if not os.path.isdir(folder):
+      raise ValueError(f"--json {args.json}: its folder {folder} does not exist")
+  specs = []
+  for name in runs:   # every policy loaded (and every bad input found) before anything runs
+    run = name
+    if runio.is_archive(run):   # a packed pretrain run (docs/*/pre.tgz): unpacked for the process
+      run = runio.unpack_llp_archive(run, option="--run")
+    indices = _seed_indices(str(args.seed_index), run) if os.path.isfile(
+        os.path.join(run, "config.json")) else [0]
+    specs += [(name, load_run_policy(run, args.method, args.dir, i)) for i in indices]
+  if run_states and (args.dir is not None
+                     or any(spec.method != "pretrain" for _, spec in specs)):
+    raise ValueError("--run-states applies to a pretrain run's own task: drop --dir, or score "
+                     "a transfer run with --episodes")
+  keys = episode_keys(args.episode_seed, args.episodes)
+  programs = {}   # one compiled program per rollout (runs alike but for their seed share one)
+  out = []
+  for run, spec in specs:
+    steps = spec.cfg.episode_length if args.steps is None else args.steps
+    same = json.dumps(dict(spec.cfg.to_dict(), seed=None, method=spec.method, steps=steps),
+                      sort_keys=True, default=str)
+    if same not in programs:
+      programs[same] = make_scores(spec.env, spec.policy, steps, args.precision)
+    scores_fn = programs[same]
+    direction = None if spec.direction == "any" else spec.direction
+    task = jnp.asarray(task_vector(direction))
+    if spec.note:
+      print(f"[evaluate] note: {spec.note}", file=sys.stderr)
+    stats = spec.obs_stats if spec.cfg.obs_norm else None
+    if run_states:
+      keys = run_eval_keys(spec.cfg, spec.seed)
+    ret, length, speed, task_vel = jax.device_get(
+        scores_fn(spec.params, spec.frozen, stats, task, keys))
+    scores = Scores(*(np.asarray(x) for x in (ret, length, speed, task_vel)))
+    s = dict(run=run, method=spec.method, direction=spec.direction, seed=spec.seed,
+             steps=steps, **scores.summary(steps))
+    log((f"{run}: " if len(runs) > 1 else "")
+        + f"{spec.method}, direction {spec.direction}, seed {spec.seed}: return "
+        f"{s['mean_return']:.1f} +- {s['stderr']:.1f} (s.e.) over {s['episodes']} episodes "
+        f"(min {s['min_return']:.1f}, max {s['max_return']:.1f}), length "
+        f"{s['mean_length']:.1f}/{steps}, {s['ended_early']} ended early, speed "
+        f"{s['speed']:.3f}, task velocity {s['task_velocity']:.3f}")
+    if args.json:
+      s["episode_returns"] = [float(x) for x in scores.ret]
+      s["episode_lengths"] = [int(x) for x in scores.length]
+    out.append(s)
+  if args.json:
+    with open(args.json, "w") as f:
+      json.dump(dict(runs=runs, episodes=None if run_states else args.episodes,
+                     episode_seed=None if run_states else args.episode_seed,
+                     run_states=run_states, precision=args.precision, policies=out), f, indent=1)
+  return out
