@@ -375,11 +375,12 @@ def main(argv=None) -> int:
                        "that target")
     if check is not None and not (check >= 0 and math.isfinite(check)):
       raise UsageError(f"--target-check must be a finite number >= 0, got {check}")
-    if args.command in ("pretrain", "transfer"):
+    if args.command in ("pretrain", "transfer", "evaluate"):
       _use_compile_cache(compile_cache_dir(getattr(args, "compile_cache", None)))
+      use_default_xla_flags()
+    if args.command in ("pretrain", "transfer"):
       if getattr(args, "trace_cache", None):
         args.trace_cache = _check_cache_dir("--trace-cache", args.trace_cache)
-      use_default_xla_flags()
       if getattr(args, "deterministic", False):
         _use_deterministic_ops()
       from hyperjax.sharding import maybe_initialize_distributed
