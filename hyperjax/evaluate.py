@@ -96,8 +96,8 @@ def make_scores(env, policy, steps: int, precision: str = "default"):
 
 def episode_keys(seed: int, episodes: int) -> jax.Array:
   """The initial states' keys: episode i starts from ``jax.random.split(PRNGKey(seed),
-  episodes)[i]`` (so the first k of n episodes are not the k of a shorter run: a fixed set per
-  count)."""
+  episodes)[i]``. With JAX's default threefry (``jax_threefry_partitionable``) the first k of n
+  keys are the k of ``episodes=k``: more episodes add to fewer, the first ones unchanged."""
   return jax.random.split(jax.random.PRNGKey(seed), episodes)
 
 

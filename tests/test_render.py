@@ -293,6 +293,10 @@ def test_evaluate_episodes_are_the_render_rollouts_of_their_keys(pretrain_run, t
     np.testing.assert_allclose(scored["episode_returns"], [e.ret for e in episodes], rtol=1e-5)
     assert scored["episode_lengths"] == [e.length for e in episodes]
     assert len(set(scored["episode_returns"])) == 3   # three initial states, three returns
+  assert main(["evaluate", "--run", str(pretrain_run), "--dir", "-y", "--episodes", "5",
+               "--steps", "20", "--episode-seed", "5", "--json", str(out)]) == 0
+  (more,) = json.load(open(out))["policies"]   # more episodes add to fewer (episode_keys)
+  np.testing.assert_allclose(more["episode_returns"][:3], scored["episode_returns"], rtol=1e-5)
 
 
 def test_evaluate_counts_rewards_until_termination():
