@@ -394,23 +394,22 @@ def test_eval_programs_scores_the_llp_alike_in_a_check_and_a_row_on_the_point_ta
   for r in rows:
     assert r["row"] == pytest.approx(r["check"], abs=1e-3)
   assert abs(rows[0]["check"] - rows[1]["check"]) > 0.1   # other initial states
-  # float32 dots in the policy only, or in the env's step only: the CPU has no TF32, so the same
-  # scores; the policy's dots (acting, the actor's loss) HIGHEST, the critics' DEFAULT. The point
-  # task's step has no dot (Ant's MJX step has 56, all DEFAULT in a run).
+  # float32 dots in the policy only: the CPU has no TF32, so the same scores; the policy's dots
+  # (acting, the actor's loss) HIGHEST, the critics' DEFAULT. The `env` scope (MJX's step only;
+  # the point task's step has no dot) is the Stub below: its programs would compile a third time.
   dots = {}
   scoped = ep.score(point_llp, repeats=1, eval_every=800, precisions=("highest",),
-                    scopes=("policy", "env"), dots=dots, log=lambda *_: None,
+                    scopes=("policy",), dots=dots, log=lambda *_: None,
                     eval_step="apart")   # the eval envs stepped apart: the same scores too
-  assert list(scoped) == ["highest@policy+eval_step=apart", "highest@env+eval_step=apart"]
-  for label in scoped:
-    assert scoped[label][0]["row"] == pytest.approx(rows[0]["row"], abs=1e-3), label
-    assert scoped[label][0]["check"] == pytest.approx(rows[0]["check"], abs=1e-3), label
-  policy_dots, env_dots = (dots[f"highest@{s}+eval_step=apart"] for s in ("policy", "env"))
+  assert list(scoped) == ["highest@policy+eval_step=apart"]
+  assert scoped["highest@policy+eval_step=apart"][0]["row"] == pytest.approx(rows[0]["row"],
+                                                                             abs=1e-3)
+  assert scoped["highest@policy+eval_step=apart"][0]["check"] == pytest.approx(
+      rows[0]["check"], abs=1e-3)
+  policy_dots = dots["highest@policy+eval_step=apart"]
   assert policy_dots["evaluate"] == {"HIGHEST": 3}   # the actor's three layers
   chunk = policy_dots["chunk"]
   assert chunk["HIGHEST"] > 0 and chunk["DEFAULT"] > 0 and set(chunk) == {"HIGHEST", "DEFAULT"}
-  assert env_dots["evaluate"] == {"DEFAULT": 3}
-  assert env_dots["chunk"] == {"DEFAULT": sum(chunk.values())}
   assert [s[0] for s in ep.settings(["default", "highest"], ["all", "policy", "env"])] == [
       "default", "highest", "highest@policy", "highest@env"]
   assert ep.settings(["default"], ["policy", "env"]) == [("default", "default", "all")]
@@ -422,6 +421,9 @@ def test_eval_programs_scores_the_llp_alike_in_a_check_and_a_row_on_the_point_ta
       return state @ action
 
   env = ep.StepUnder(Stub(), "highest")
+  policy = object()   # the env scope wraps the env's step and leaves the policy as it is
+  assert ep.scoped(Stub(), policy, "highest", "env")[1] is policy
+  assert isinstance(ep.scoped(Stub(), policy, "highest", "env")[0], ep.StepUnder)
   text = jax.jit(env.step).lower(jnp.ones((2, 2)), jnp.ones((2,))).as_text()
   assert env.action_size == 2 and ep.dot_precisions(text) == {"HIGHEST": 1}
   assert ep.dot_precisions(jax.jit(Stub().step).lower(jnp.ones((2, 2)), jnp.ones((2,)))
