@@ -61,11 +61,11 @@ def make_scores(env, policy, steps: int, precision: str = "default"):
   """A jitted ``scores_fn(params, frozen, obs_stats, task, keys) -> (ret, length, speed,
   task_velocity)``, each of shape ``keys.shape[:1]``: one deterministic episode of ``steps``
   steps of the unwrapped env (``envs.episode_env``: no time limit, no auto-reset) per key, from
-  ``env.reset(key, task)``, its sums masked after the first terminal step as in
-  ``train.evaluate``. ``precision``: ``highest`` traces the policy and the env step with float32
+  ``env.reset(key, task)``, its sums masked after the first terminal step
+  (``train.episode_sums``, as in the trainer's final evaluation). ``precision``: ``highest`` traces the policy and the env step with float32
   dots."""
   from hyperjax.envs import episode_env
-  from hyperjax.train import at_precision
+  from hyperjax.train import at_precision, episode_sums
   if steps <= 0:
     raise ValueError(f"--steps must be positive, got {steps}")
   base = episode_env(env)
@@ -73,21 +73,8 @@ def make_scores(env, policy, steps: int, precision: str = "default"):
   step = at_precision(precision, base.step)
 
   def one(params, frozen, obs_stats, task, key):
-    state = base.reset(key, task)
-
-    def body(carry, _):
-      state, ret, speed, task_vel, length, alive = carry
-      state = step(state, apply(params, frozen, state.obs, obs_stats))
-      ret = ret + alive * state.reward
-      speed = speed + alive * state.metrics["speed"]
-      task_vel = task_vel + alive * state.metrics["task_velocity"]
-      length = length + alive
-      alive = alive * (1.0 - state.done)
-      return (state, ret, speed, task_vel, length, alive), None
-
-    zero = jnp.zeros(())
-    carry, _ = jax.lax.scan(body, (state, zero, zero, zero, zero, zero + 1.0), None, length=steps)
-    _, ret, speed, task_vel, length, _ = carry
+    act = lambda obs: apply(params, frozen, obs, obs_stats)
+    ret, speed, task_vel, length = episode_sums(step, act, base.reset(key, task), steps)
     counted = jnp.maximum(length, 1.0)
     return ret, length, speed / counted, task_vel / counted
 

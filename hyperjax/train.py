@@ -91,6 +91,27 @@ def at_precision(precision: str, fn: Callable) -> Callable:
   return traced
 
 
+def episode_sums(step: Callable, act: Callable, env_state, length: int):
+  """One deterministic episode of ``length`` steps from ``env_state`` (one env or a batch:
+  ``step(env_state, act(env_state.obs))``), in one ``lax.scan``: the sums of the reward, the speed
+  and the task velocity, and the steps counted, each up to and including the first terminal
+  step (the trainer's final evaluation and ``hyperjax evaluate``)."""
+  def body(carry, _):
+    env_state, ret, speed, task_vel, steps, alive = carry
+    env_state = step(env_state, act(env_state.obs))
+    ret = ret + alive * env_state.reward
+    speed = speed + alive * env_state.metrics["speed"]
+    task_vel = task_vel + alive * env_state.metrics["task_velocity"]
+    steps = steps + alive
+    alive = alive * (1.0 - env_state.done)
+    return (env_state, ret, speed, task_vel, steps, alive), None
+
+  zeros = jnp.zeros(jnp.shape(env_state.reward))
+  carry, _ = jax.lax.scan(body, (env_state, zeros, zeros, zeros, zeros, zeros + 1.0), None,
+                          length=length)
+  return carry[1:5]
+
+
 def _eval_metrics(ret, speed_sum, task_vel_sum, length):
   n = ret.shape[0]
   stderr = jnp.std(ret, ddof=1) / jnp.sqrt(n) if n > 1 else jnp.zeros(())
@@ -382,21 +403,8 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
     env_state = jax.tree.map(lambda x: x[num_envs:num_envs + num_eval],
                              reset_eval_envs(state.env_state))
     params, stats = state.learner.policy, stats_of(state.learner)
-
-    def body(carry, _):
-      env_state, ret, speed, task_vel, length, alive = carry
-      env_state = eval_step_fn(env_state, eval_apply(params, frozen, env_state.obs, stats))
-      ret = ret + alive * env_state.reward
-      speed = speed + alive * env_state.metrics["speed"]
-      task_vel = task_vel + alive * env_state.metrics["task_velocity"]
-      length = length + alive
-      alive = alive * (1.0 - env_state.done)
-      return (env_state, ret, speed, task_vel, length, alive), None
-
-    zeros = jnp.zeros((num_eval,))
-    carry, _ = jax.lax.scan(body, (env_state, zeros, zeros, zeros, zeros, zeros + 1.0), None,
-                            length=cfg.episode_length)
-    return _eval_metrics(*carry[1:5])
+    act = lambda obs: eval_apply(params, frozen, obs, stats)
+    return _eval_metrics(*episode_sums(eval_step_fn, act, env_state, cfg.episode_length))
 
   def train(key, hp: HParams, frozen):
     state = warmup(init(key, hp, frozen), hp, frozen)
