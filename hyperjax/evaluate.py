@@ -34,6 +34,7 @@ import numpy as np
 from hyperjax import runio
 
 MAX_EPISODES = 1 << 16
+DEFAULT_EPISODES = 256
 PRECISIONS = ("default", "highest")
 
 
@@ -62,8 +63,8 @@ def make_scores(env, policy, steps: int, precision: str = "default"):
   task_velocity)``, each of shape ``keys.shape[:1]``: one deterministic episode of ``steps``
   steps of the unwrapped env (``envs.episode_env``: no time limit, no auto-reset) per key, from
   ``env.reset(key, task)``, its sums masked after the first terminal step
-  (``train.episode_sums``, as in the trainer's final evaluation). ``precision``: ``highest`` traces the policy and the env step with float32
-  dots."""
+  (``train.episode_sums``, as in the trainer's final evaluation). ``precision``: ``highest``
+  traces the policy and the env step with float32 dots."""
   from hyperjax.envs import episode_env
   from hyperjax.train import at_precision, episode_sums
   if steps <= 0:
@@ -89,11 +90,11 @@ def episode_keys(seed: int, episodes: int) -> jax.Array:
 
 
 def run_eval_keys(cfg, seed: int) -> jax.Array:
-  """The keys a pretrain run drew its eval envs' first states from (``train.make_train``'s
-  ``init`` with ``PRNGKey(seed)``): scored from them, a run's policy gives its final evaluation
-  again."""
-  _, key_env, _, _ = jax.random.split(jax.random.PRNGKey(seed), 4)
-  return jax.random.split(key_env, cfg.num_envs + cfg.num_eval_envs)[cfg.num_envs:]
+  """The keys a pretrain run drew its eval envs' first states from (``train.init_keys`` of the
+  seed's key, ``PRNGKey(seed)`` as ``commands`` makes it): scored from them, a run's policy gives
+  its final evaluation again."""
+  from hyperjax.train import init_keys
+  return init_keys(cfg, jax.random.PRNGKey(seed))[1][cfg.num_envs:]
 
 
 def _seed_indices(text: str, run_dir: str) -> list[int]:
@@ -119,9 +120,9 @@ def evaluate_command(args, log=print) -> list[dict]:
   run_states = getattr(args, "run_states", False)
   if run_states and args.episodes is not None:
     raise ValueError("--run-states scores the run's own eval episodes: drop --episodes")
-  args.episodes = 256 if args.episodes is None else args.episodes
-  if not 1 <= args.episodes <= MAX_EPISODES:
-    raise ValueError(f"--episodes must be between 1 and {MAX_EPISODES}, got {args.episodes}")
+  episodes = DEFAULT_EPISODES if args.episodes is None else args.episodes
+  if not 1 <= episodes <= MAX_EPISODES:
+    raise ValueError(f"--episodes must be between 1 and {MAX_EPISODES}, got {episodes}")
   if args.steps is not None and args.steps <= 0:
     raise ValueError(f"--steps must be positive, got {args.steps}")
   if args.precision not in PRECISIONS:
@@ -147,7 +148,7 @@ def evaluate_command(args, log=print) -> list[dict]:
                      or any(spec.method != "pretrain" for _, spec in specs)):
     raise ValueError("--run-states applies to a pretrain run's own task: drop --dir, or score "
                      "a transfer run with --episodes")
-  keys = episode_keys(args.episode_seed, args.episodes)
+  keys = episode_keys(args.episode_seed, episodes)
   programs = {}   # one compiled program per rollout (runs alike but for their seed share one)
   out = []
   for run, spec in specs:
@@ -181,7 +182,7 @@ def evaluate_command(args, log=print) -> list[dict]:
     out.append(s)
   if args.json:
     with open(args.json, "w") as f:
-      json.dump(dict(runs=runs, episodes=None if run_states else args.episodes,
+      json.dump(dict(runs=runs, episodes=None if run_states else episodes,
                      episode_seed=None if run_states else args.episode_seed,
                      run_states=run_states, precision=args.precision, policies=out), f, indent=1)
   return out

@@ -112,6 +112,14 @@ def episode_sums(step: Callable, act: Callable, env_state, length: int):
   return carry[1:5]
 
 
+def init_keys(cfg: Config, key):
+  """``init``'s split of a run's key: (the carry's key, the envs' reset keys: ``num_envs``
+  training envs' then ``num_eval_envs`` eval envs', the policy's key, the critics' key).
+  ``hyperjax evaluate --run-states`` finds a run's eval states here."""
+  key, key_env, key_policy, key_critic = jax.random.split(key, 4)
+  return key, jax.random.split(key_env, cfg.num_envs + cfg.num_eval_envs), key_policy, key_critic
+
+
 def _eval_metrics(ret, speed_sum, task_vel_sum, length):
   n = ret.shape[0]
   stderr = jnp.std(ret, ddof=1) / jnp.sqrt(n) if n > 1 else jnp.zeros(())
@@ -207,8 +215,8 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
   stats_of = (lambda learner: learner.obs_stats) if cfg.obs_norm else (lambda learner: None)
 
   def init(key, hp: HParams, frozen) -> TrainState:
-    key, key_env, key_policy, key_critic = jax.random.split(key, 4)
-    env_state = reset_fn(jax.random.split(key_env, num_envs + num_eval), hp.task)
+    key, env_keys, key_policy, key_critic = init_keys(cfg, key)
+    env_state = reset_fn(env_keys, hp.task)
     if groups > 1:   # every group of eval envs starts its episodes from the same first states
       env_state = jax.tree.map(
           lambda x: jnp.concatenate([x[:num_envs]] + [x[num_envs:]] * groups), env_state)
