@@ -14,6 +14,7 @@ COMMON = $(call opt,PRESET,--preset) $(call opt,SEEDS,--seeds) $(call opt,STEPS,
          $(call opt,OUT,--out) $(call opt,RESUME,--resume) $(call opt,CKPT_EVERY,--ckpt-every) \
          $(call opt,COMPILE_CACHE,--compile-cache) $(call opt,TIME_LIMIT,--time-limit) \
          $(call opt,TARGET,--target-return) $(call opt,TARGET_CHECK,--target-check) \
+         $(call opt,FINAL_EPISODES,--final-eval-envs) \
          $(if $(FORCE),--force,) $(if $(QUIET),--quiet,) $(if $(DETERMINISTIC),--deterministic,) \
          $(ARGS)
 

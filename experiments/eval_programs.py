@@ -152,7 +152,8 @@ def score(run_dir: str, seed_index: int = 0, repeats: int = 4, precisions=("defa
   overrides = {k: v for k, v in dict(num_eval_envs=eval_envs, eval_every=eval_every,
                                      eval_step=eval_step, eval_precision=eval_precision).items()
                if v is not None}
-  cfg = dataclasses.replace(rp.cfg, **overrides).validate()
+  # the check from the rows' own eval states (a run's final_eval_envs would play others)
+  cfg = dataclasses.replace(rp.cfg, **overrides, final_eval_envs=0).validate()
   hps = stack_hparams([cfg.hparams()])
   groups = cfg.eval_groups
   stats = rp.obs_stats if cfg.obs_norm else None

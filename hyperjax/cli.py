@@ -249,7 +249,7 @@ def build_parser() -> argparse.ArgumentParser:
                  help="episodes per policy, one vmapped program (default: 256)")
   e.add_argument("--run-states", action="store_true",
                  help="a pretrain run: its own eval envs' first states, its num_eval_envs "
-                 "episodes (its final evaluation again)")
+                 "episodes (its final evaluation again, unless it set final_eval_envs)")
   e.add_argument("--episode-seed", type=_parse_int, default=0,
                  help="seed of the episodes' initial states (default: 0)")
   e.add_argument("--steps", type=_parse_int, default=None,

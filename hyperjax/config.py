@@ -25,6 +25,7 @@ EVAL_PRECISIONS = ("default", "highest")
 EVAL_STEPS = ("shared", "apart")
 # An eval episode may span at most this many chunks (the staggered groups of eval envs).
 MAX_EVAL_GROUPS = 8
+MAX_FINAL_EVAL_ENVS = 1 << 16   # as many episodes as `hyperjax evaluate --episodes` takes
 
 
 def _field(default, doc: str, traced: bool = False):
@@ -50,6 +51,10 @@ class Config:
                     "rounded up to whole evaluation chunks")
   num_envs: int = _field(1024, "parallel training envs")
   num_eval_envs: int = _field(16, "parallel evaluation envs: episodes per eval point")
+  final_eval_envs: int = _field(0, "episodes of the final evaluation and of each target check, "
+                                "from the initial states `hyperjax evaluate --episodes N` draws "
+                                "(PRNGKey(0), the same for every seed); 0: the rows' "
+                                "num_eval_envs eval envs and their own first states")
   eval_every: int = _field(1_024_000, "env steps between evaluations (a chunk); a chunk shorter "
                            "than an episode staggers the eval episodes: each spans several "
                            f"chunks (at most {MAX_EVAL_GROUPS}), one ending per chunk")
@@ -216,6 +221,9 @@ class Config:
     for name in ("warmup_steps", "critic_warmup_steps", "actor_anchor_decay_steps"):
       if getattr(self, name) < 0:
         raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+    if not 0 <= self.final_eval_envs <= MAX_FINAL_EVAL_ENVS:
+      raise ValueError(f"final_eval_envs must be between 0 and {MAX_FINAL_EVAL_ENVS}, got "
+                       f"{self.final_eval_envs}")
     if self.warmup_actions not in WARMUP_ACTIONS:
       raise ValueError(f"unknown warmup_actions {self.warmup_actions!r}: expected one of "
                        f"{', '.join(WARMUP_ACTIONS)}")

@@ -12,7 +12,8 @@ velocity along the task direction are counted as the trainer's evaluation counts
 until the first terminal step; a truncated episode runs the full length). One line per policy on
 stdout; ``--json`` also writes every episode's numbers. ``--run-states`` scores a pretrain run's
 policy from the run's own eval envs' first states instead (its ``num_eval_envs`` episodes): the
-run's final evaluation again, a check that the saved policy is the one the run scored.
+run's final evaluation again, a check that the saved policy is the one the run scored (a run
+with ``final_eval_envs`` N played its final evaluation from ``--episodes N`` instead).
 
 ``--run`` takes several runs, and ``--seed-index all`` every seed of each: runs alike but for
 their seed (the same config, method and episode length) share one compiled program; ``--precision
@@ -32,8 +33,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from hyperjax import runio
+from hyperjax.config import MAX_FINAL_EVAL_ENVS
+from hyperjax.train import episode_keys
 
-MAX_EPISODES = 1 << 16
+MAX_EPISODES = MAX_FINAL_EVAL_ENVS
 DEFAULT_EPISODES = 256
 PRECISIONS = ("default", "highest")
 
@@ -80,13 +83,6 @@ def make_scores(env, policy, steps: int, precision: str = "default"):
     return ret, length, speed / counted, task_vel / counted
 
   return jax.jit(jax.vmap(one, in_axes=(None, None, None, None, 0)))
-
-
-def episode_keys(seed: int, episodes: int) -> jax.Array:
-  """The initial states' keys: episode i starts from ``jax.random.split(PRNGKey(seed),
-  episodes)[i]``. With JAX's default threefry (``jax_threefry_partitionable``) the first k of n
-  keys are the k of ``episodes=k``: more episodes add to fewer, the first ones unchanged."""
-  return jax.random.split(jax.random.PRNGKey(seed), episodes)
 
 
 def run_eval_keys(cfg, seed: int) -> jax.Array:

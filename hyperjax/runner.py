@@ -291,7 +291,7 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
   if not quiet:
     log(f"[{title}] {batch} run(s) in one program: {cfg.num_chunks} chunks x "
         f"{cfg.iters_per_chunk} iterations x {cfg.num_envs} envs = {_fmt_steps(total)} env steps "
-        f"each{_fmt_groups(groups)}; programs compiled "
+        f"each{_fmt_groups(groups)}{_fmt_final(cfg)}; programs compiled "
         f"{'beforehand, with the others, ' if ahead else ''}in "
         f"{compile_s:.1f}s{_fmt_cached(programs)}{_fmt_memory(programs.memory)}")
   t_loop = time.perf_counter()
@@ -388,6 +388,13 @@ def _fmt_groups(groups: int) -> str:
     return ""
   return (f", eval episodes staggered over {groups} chunks ({groups} groups of eval envs; a row "
           f"per chunk from chunk {groups} on)")
+
+
+def _fmt_final(cfg) -> str:
+  if not cfg.final_eval_envs:
+    return ""
+  return (f", the final evaluation and target checks over {cfg.final_eval_envs} episodes (those "
+          f"of `hyperjax evaluate --episodes {cfg.final_eval_envs}`)")
 
 
 def _mean_length(metrics) -> str:

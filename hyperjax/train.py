@@ -112,6 +112,14 @@ def episode_sums(step: Callable, act: Callable, env_state, length: int):
   return carry[1:5]
 
 
+def episode_keys(seed: int, episodes: int) -> jax.Array:
+  """The initial states' keys of ``hyperjax evaluate`` and of a final evaluation with
+  ``final_eval_envs``: episode i starts from ``jax.random.split(PRNGKey(seed), episodes)[i]``.
+  With JAX's default threefry (``jax_threefry_partitionable``) the first k of n keys are the k of
+  ``episodes=k``: more episodes add to fewer, the first ones unchanged."""
+  return jax.random.split(jax.random.PRNGKey(seed), episodes)
+
+
 def init_keys(cfg: Config, key):
   """``init``'s split of a run's key: (the carry's key, the envs' reset keys: ``num_envs``
   training envs' then ``num_eval_envs`` eval envs', the policy's key, the critics' key).
@@ -407,9 +415,15 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
     return state, metrics
 
   def evaluate(state: TrainState, hp: HParams, frozen):
-    """One deterministic episode in each of the ``num_eval_envs`` eval envs (the final eval)."""
-    env_state = jax.tree.map(lambda x: x[num_envs:num_envs + num_eval],
-                             reset_eval_envs(state.env_state))
+    """The final evaluation (and a target check's): one deterministic episode in each of the
+    ``num_eval_envs`` eval envs from their own first states, or, with ``final_eval_envs`` N, in
+    N envs reset here from ``episode_keys(0, N)``: the episodes ``hyperjax evaluate --episodes
+    N`` plays, the same for every seed."""
+    if cfg.final_eval_envs:
+      env_state = reset_fn(episode_keys(0, cfg.final_eval_envs), hp.task)
+    else:
+      env_state = jax.tree.map(lambda x: x[num_envs:num_envs + num_eval],
+                               reset_eval_envs(state.env_state))
     params, stats = state.learner.policy, stats_of(state.learner)
     act = lambda obs: eval_apply(params, frozen, obs, stats)
     return _eval_metrics(*episode_sums(eval_step_fn, act, env_state, cfg.episode_length))

@@ -427,15 +427,17 @@ def test_figures_writes_pngs_and_results_table(workspace, transfer_run):
 def test_make_variables_become_cli_options(target):
   """The Make variables of README's list reach the command line (a dry run: nothing runs)."""
   proc = subprocess.run(["make", "-n", target, "DIR=-x", "PRESET=fast", "SEEDS=3", "STEPS=99",
-                         "TIME_LIMIT=120", "TARGET=6000", "TARGET_CHECK=1000", "CKPT_EVERY=0", "DETERMINISTIC=1",
-                         "QUIET=1", "ANCHOR=0,0.4", "TRACE_CACHE=tc", "PY_RUN=python3"], cwd=REPO,
+                         "TIME_LIMIT=120", "TARGET=6000", "TARGET_CHECK=1000", "CKPT_EVERY=0",
+                         "DETERMINISTIC=1", "FINAL_EPISODES=256", "QUIET=1", "ANCHOR=0,0.4",
+                         "TRACE_CACHE=tc", "PY_RUN=python3"], cwd=REPO,
                         capture_output=True, text=True,
                         timeout=60)
   assert proc.returncode == 0, proc.stderr
   words = proc.stdout.split()
   pairs = {(words[i], words[i + 1]) for i in range(len(words) - 1)}
   assert {("--preset", "fast"), ("--seeds", "3"), ("--steps", "99"), ("--time-limit", "120"),
-          ("--target-return", "6000"), ("--target-check", "1000"), ("--ckpt-every", "0")} <= pairs
+          ("--target-return", "6000"), ("--target-check", "1000"), ("--ckpt-every", "0"),
+          ("--final-eval-envs", "256")} <= pairs
   assert "--deterministic" in words and "--quiet" in words
   assert (("--dir", "'-x'") in pairs) == (target == "transfer")
   assert (("--actor-anchor", "0,0.4") in pairs) == target.startswith("transfer")
@@ -483,6 +485,7 @@ def _bad_cases():
       ("transfer-target-return-inf", ["transfer", "--dir", "+x", *llp, "--preset", "smoke",
                                       "--target-return", "inf"]),
       ("target-check-alone", ["pretrain", *POINT, "--target-check", "100"]),
+      ("final-eval-envs-neg", ["pretrain", *POINT, "--final-eval-envs", "-1"]),
       ("target-check-negative", ["pretrain", *POINT, "--target-return", "50", "--target-check",
                                  "-1"]),
       ("tau-1.5", ["pretrain", *POINT, "--tau", "1.5"]),
@@ -601,6 +604,7 @@ EXPECTED_IN_MESSAGE = {
     "target-return-nan": "--target-return must be a finite number, got nan",
     "transfer-target-return-inf": "--target-return must be a finite number, got inf",
     "target-check-alone": "--target-check needs --target-return",
+    "final-eval-envs-neg": "final_eval_envs must be between 0 and 65536, got -1",
     "target-check-negative": "--target-check must be a finite number >= 0, got -1.0",
     "pretrain-actor-anchor": "pretraining has no LLP",
     "transfer-anchor-mixture": "hlp and finetune, not mixture",

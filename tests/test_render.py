@@ -278,6 +278,29 @@ def test_evaluate_from_the_runs_own_states_gives_its_final_evaluation(pretrain_r
   assert line.startswith("pretrain, direction any, seed 0: return ") and "over 10 episodes" in line
 
 
+def test_final_eval_envs_scores_the_episodes_evaluate_plays(tmp_path, capsys):
+  """``--final-eval-envs 24``: the run's final evaluation (and a target check's, the same
+  program) plays the 24 episodes ``hyperjax evaluate --episodes 24`` plays, not the rows' 10
+  eval envs from their own first states; the rows keep theirs."""
+  import csv
+  import json
+  run, out = tmp_path / "pretrain", tmp_path / "scores.json"
+  assert main(["pretrain", "--preset", "smoke", "--env", "point", "--steps", "6400",
+               "--final-eval-envs", "24", "--out", str(run)]) == 0
+  assert ", the final evaluation and target checks over 24 episodes" in capsys.readouterr().out
+  rows = list(csv.DictReader(open(run / "metrics.csv")))
+  assert main(["evaluate", "--run", str(run), "--episodes", "24", "--json", str(out)]) == 0
+  (scored,) = json.load(open(out))["policies"]
+  for ours, theirs in (("mean_return", "eval_return"), ("stderr", "eval_return_stderr"),
+                       ("speed", "eval_speed"), ("mean_length", "eval_length")):
+    assert scored[ours] == pytest.approx(float(rows[-1][theirs]), rel=1e-4), ours
+  assert main(["evaluate", "--run", str(run), "--run-states", "--json", str(out)]) == 0
+  (own,) = json.load(open(out))["policies"]   # the rows' 10 first states: another score
+  assert own["episodes"] == 10
+  assert own["mean_return"] != pytest.approx(scored["mean_return"], rel=1e-3)
+  assert json.load(open(run / "config.json"))["config"]["final_eval_envs"] == 24
+
+
 def test_evaluate_episodes_are_the_render_rollouts_of_their_keys(pretrain_run, tmp_path):
   import json
   from hyperjax.evaluate import episode_keys
