@@ -234,3 +234,15 @@ def anchored_ten_seeds(folder, calls, directions, unanchored):
             + (" separates" if lo > 0 or hi < 0 else ""))
   print()
   return now
+
+
+def print_tally(within, loaded_within, loaded_runs, gaps, runs, earlier):
+  """The loop's tally as the fifty-sixth and later sessions' scripts print it: ``check_runs``'s
+  outputs, this session's number of runs, and ``earlier`` = (single-seed runs of the preset
+  before this session, those within 120 s)."""
+  print(f"{len(within)} of {runs} runs knew 6,000 within 120 s (seeds "
+        + ", ".join(f"{s} after {t} s" for t, s in sorted(within)) + f"); {loaded_within} of the "
+        f"{loaded_runs} loaded from the trace cache")
+  print(f"stopping checks {min(gaps):.2f}-{max(gaps):.2f} s")
+  print(f"all sessions' single-seed runs of the preset: {earlier[1] + len(within)} of "
+        f"{earlier[0] + runs} within 120 s")

@@ -34,7 +34,7 @@ import numpy as np
 
 from hyperjax import runio
 from hyperjax.config import MAX_FINAL_EVAL_ENVS
-from hyperjax.train import episode_keys
+from hyperjax.train import at_precision, episode_keys, episode_sums, init_keys
 
 MAX_EPISODES = MAX_FINAL_EVAL_ENVS
 DEFAULT_EPISODES = 256
@@ -69,7 +69,6 @@ def make_scores(env, policy, steps: int, precision: str = "default"):
   (``train.episode_sums``, as in the trainer's final evaluation). ``precision``: ``highest``
   traces the policy and the env step with float32 dots."""
   from hyperjax.envs import episode_env
-  from hyperjax.train import at_precision, episode_sums
   if steps <= 0:
     raise ValueError(f"--steps must be positive, got {steps}")
   base = episode_env(env)
@@ -89,7 +88,6 @@ def run_eval_keys(cfg, seed: int) -> jax.Array:
   """The keys a pretrain run drew its eval envs' first states from (``train.init_keys`` of the
   seed's key, ``PRNGKey(seed)`` as ``commands`` makes it): scored from them, a run's policy gives
   its final evaluation again."""
-  from hyperjax.train import init_keys
   return init_keys(cfg, jax.random.PRNGKey(seed))[1][cfg.num_envs:]
 
 

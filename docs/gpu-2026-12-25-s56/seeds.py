@@ -18,7 +18,7 @@ import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, os.pardir, os.pardir))
-from docs.sessions import check_runs, session  # noqa: E402
+from docs.sessions import check_runs, print_tally, session  # noqa: E402
 from hyperjax.figures import difference_ci  # noqa: E402
 
 CALLS = {50: 3, 51: 3, 52: 3, 53: 4, 54: 4, 55: 5}
@@ -76,9 +76,4 @@ print("rows of 4,900 and above, the fifty-fourth to fifty-sixth sessions (the fi
 print("all pairs of the three sessions: " + interval([d for _, d in pairs]))
 
 print()
-print(f"{len(within)} of {len(CALLS)} runs knew 6,000 within 120 s (seeds "
-      + ", ".join(f"{s} after {t} s" for t, s in sorted(within)) + f"); {loaded_within} of the "
-      f"{loaded_runs} loaded from the trace cache")
-print(f"stopping checks {min(gaps):.2f}-{max(gaps):.2f} s")
-print(f"all sessions' single-seed runs of the preset: {EARLIER[1] + len(within)} of "
-      f"{EARLIER[0] + len(CALLS)} within 120 s")
+print_tally(within, loaded_within, loaded_runs, gaps, len(CALLS), EARLIER)

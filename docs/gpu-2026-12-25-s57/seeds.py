@@ -20,7 +20,7 @@ import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, os.pardir, os.pardir))
-from docs.sessions import check_runs  # noqa: E402
+from docs.sessions import check_runs, print_tally  # noqa: E402
 from hyperjax.figures import difference_ci  # noqa: E402
 
 CALLS = {56: 1, 57: 1, 58: 2, 59: 3, 60: 3, 61: 3, 62: 4}
@@ -92,9 +92,4 @@ for seed, cpu in CPU_256.items():
         f"({p['mean_return'] - cpu:+,.1f})")
 
 print()
-print(f"{len(within)} of {len(CALLS)} runs knew 6,000 within 120 s (seeds "
-      + ", ".join(f"{s} after {t} s" for t, s in sorted(within)) + f"); {loaded_within} of the "
-      f"{loaded_runs} loaded from the trace cache")
-print(f"stopping checks {min(gaps):.2f}-{max(gaps):.2f} s")
-print(f"all sessions' single-seed runs of the preset: {EARLIER[1] + len(within)} of "
-      f"{EARLIER[0] + len(CALLS)} within 120 s")
+print_tally(within, loaded_within, loaded_runs, gaps, len(CALLS), EARLIER)
