@@ -148,7 +148,8 @@ def _add_run_options(parser, presets: str, seeds_help: str) -> None:
   parser.add_argument("--target-return", type=float, default=None, metavar="R",
                       help="stop after the first evaluation whose return, averaged over the "
                       "program's runs, reaches R, e.g. 6000, the paper's solve threshold (the "
-                      "final evaluation still runs; default: none)")
+                      "final evaluation still runs; with --final-eval-envs N an evaluation "
+                      "reaching R is first checked over those N episodes; default: none)")
   parser.add_argument("--target-check", type=float, default=None, metavar="D",
                       help="with --target-return: after an evaluation within D of R, evaluate "
                       "the params at that chunk's end at once and stop if they reach R (a "

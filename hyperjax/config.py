@@ -53,8 +53,10 @@ class Config:
   num_eval_envs: int = _field(16, "parallel evaluation envs: episodes per eval point")
   final_eval_envs: int = _field(0, "episodes of the final evaluation and of each target check, "
                                 "from the initial states `hyperjax evaluate --episodes N` draws "
-                                "(PRNGKey(0), the same for every seed); 0: the rows' "
-                                "num_eval_envs eval envs and their own first states")
+                                "(PRNGKey(0), the same for every seed); a target return is "
+                                "then judged by these episodes alone (a row reaching it is "
+                                "checked); 0: the rows' num_eval_envs eval envs and their own "
+                                "first states")
   eval_every: int = _field(1_024_000, "env steps between evaluations (a chunk); a chunk shorter "
                            "than an episode staggers the eval episodes: each spans several "
                            f"chunks (at most {MAX_EVAL_GROUPS}), one ending per chunk")

@@ -238,6 +238,9 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
       and the rows say how far the run got.
     target_return: stop after the first chunk whose evaluation (of the params at the chunk's
       start) has a mean return over the runs of at least this; the final evaluation still runs.
+      With ``cfg.final_eval_envs`` a row reaching it does not stop the run: it is checked (as
+      with ``target_check``, a margin of 0 when that is None), so only an evaluation over the
+      final evaluation's episodes stops it.
     target_check: with ``target_return``, after a chunk whose evaluation's mean is within this
       of the target (>= target_return - target_check) but below it, evaluate the params at the
       chunk's end at once with the final evaluation's program and stop if that reaches the
@@ -296,6 +299,9 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
         f"{compile_s:.1f}s{_fmt_cached(programs)}{_fmt_memory(programs.memory)}")
   t_loop = time.perf_counter()
   final = None   # the final evaluation, when a target check gave it
+  # With final_eval_envs the target is judged by its N episodes alone: a row reaching it (its
+  # num_eval_envs episodes) is checked, as one within target_check of it is.
+  margin = target_check if target_check is not None or not cfg.final_eval_envs else 0.0
   for k in range(start_chunk, cfg.num_chunks):
     state, metrics = chunk_compiled(state, hparams, frozen)
     metrics = jax.device_get(metrics)
@@ -331,13 +337,14 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
     if k + 1 == cfg.num_chunks:
       break
     mean_return, checked = _mean_return(metrics), None
-    if target_return is not None and has_eval and mean_return >= target_return:
+    if (target_return is not None and has_eval and mean_return >= target_return
+        and not cfg.final_eval_envs):
       log(f"[{title}] target return {target_return:g} reached: mean eval return {mean_return:.1f} "
           f"at {_fmt_steps(snapshot_steps)} env steps, known after {wall:.1f}s; stopping at "
           f"{_fmt_steps(end_steps)} env steps")
       break
-    if (target_return is not None and target_check is not None and has_eval
-        and mean_return >= target_return - target_check):
+    if (target_return is not None and margin is not None and has_eval
+        and mean_return >= target_return - margin):
       checked = jax.device_get(evaluate(state, hparams, frozen))
       wall = wall_offset + time.perf_counter() - t0
       checked_return = _mean_return(checked)

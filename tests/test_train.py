@@ -250,11 +250,11 @@ def test_target_check_stops_once_the_params_at_a_chunks_end_reach_the_target(mon
       evaluate=evaluate))
   labels = [dict(method="pretrain", direction="any", seed=s) for s in (0, 1)]
 
-  def run(**kw):
+  def run(config=cfg, **kw):
     evaluated.clear()
     chunks_run.clear()
     lines = []
-    res = run_training(cfg, None, None, None, None, {}, labels, quiet=True, log=lines.append,
+    res = run_training(config, None, None, None, None, {}, labels, quiet=True, log=lines.append,
                        programs=programs, target_return=300.0, **kw)
     return res, lines, list(evaluated)
 
@@ -275,6 +275,18 @@ def test_target_check_stops_once_the_params_at_a_chunks_end_reach_the_target(mon
                              f"{steps[4] / 1e3:.1f}k env steps, known after ")
   # A margin that no row comes within before the target (260: chunk 7's 250 is not): no check.
   assert run(target_check=40.0)[2] == [8]
+  # With final_eval_envs a row never stops the run: one reaching the target is checked (a margin
+  # of 0 without target_check), and a check short of it goes on (chunk 8's 290 here).
+  wide = dataclasses.replace(cfg, final_eval_envs=64)
+  params.update({8: 290.0, 9: 305.0})
+  rows[9] = 310.0
+  res, lines, calls = run(wide)
+  assert calls == [8, 9] and int(res.state) == 9 and len(lines) == 1, (calls, lines)
+  assert lines[0].startswith("[train] target return 300 reached: mean eval return 305.0 at "
+                             f"{steps[9] / 1e3:.1f}k env steps (the params at the chunk's end")
+  assert [r["eval_return"] for r in res.rows[-2:]] == [295.0, 315.0]
+  assert run(wide, target_check=100.0)[2] == [5, 6]   # the margin given: as without N
+  assert run(target_check=40.0)[2] == [8]   # without final_eval_envs chunk 8's row still stops it
   # A time limit right after a check that fell short (a clock of 10 s a chunk, a limit of 45 s:
   # after chunk 5): that check is the final evaluation, not run again.
   monkeypatch.setattr(runner, "time", types.SimpleNamespace(
