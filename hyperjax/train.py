@@ -116,7 +116,9 @@ def episode_keys(seed: int, episodes: int) -> jax.Array:
   """The initial states' keys of ``hyperjax evaluate`` and of a final evaluation with
   ``final_eval_envs``: episode i starts from ``jax.random.split(PRNGKey(seed), episodes)[i]``.
   With JAX's default threefry (``jax_threefry_partitionable``) the first k of n keys are the k of
-  ``episodes=k``: more episodes add to fewer, the first ones unchanged."""
+  ``episodes=k``: more episodes add to fewer, the first ones' initial states unchanged. Not
+  their returns on Ant: a batch of another size rounds differently and a 1,000-step episode is
+  chaotic (250 of 256 episodes differ on the CPU, BENCHMARKS.md "Fifty-eighth GPU session")."""
   return jax.random.split(jax.random.PRNGKey(seed), episodes)
 
 
