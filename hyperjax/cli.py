@@ -249,8 +249,9 @@ def build_parser() -> argparse.ArgumentParser:
   e.add_argument("--episodes", type=_parse_int, default=None,
                  help="episodes per policy, one vmapped program (default: 256)")
   e.add_argument("--run-states", action="store_true",
-                 help="a pretrain run: its own eval envs' first states, its num_eval_envs "
-                 "episodes (its final evaluation again, unless it set final_eval_envs)")
+                 help="a pretrain run: its final evaluation's initial states (its own eval "
+                 "envs' first states, its num_eval_envs episodes; with final_eval_envs N the N "
+                 "of --episodes N): its final evaluation again")
   e.add_argument("--episode-seed", type=_parse_int, default=0,
                  help="seed of the episodes' initial states (default: 0)")
   e.add_argument("--steps", type=_parse_int, default=None,

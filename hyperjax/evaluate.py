@@ -11,9 +11,10 @@ seeds, methods or runs compare paired. Each episode's return, length, mean speed
 velocity along the task direction are counted as the trainer's evaluation counts them (rewards
 until the first terminal step; a truncated episode runs the full length). One line per policy on
 stdout; ``--json`` also writes every episode's numbers. ``--run-states`` scores a pretrain run's
-policy from the run's own eval envs' first states instead (its ``num_eval_envs`` episodes): the
-run's final evaluation again, a check that the saved policy is the one the run scored (a run
-with ``final_eval_envs`` N played its final evaluation from ``--episodes N`` instead).
+policy from its final evaluation's initial states instead: the run's own eval envs' first states
+(its ``num_eval_envs`` episodes), or with ``final_eval_envs`` N the N of ``--episodes N``. That is
+the run's final evaluation again, a check that the saved policy is the one the run scored (on
+the same backend: another one rounds differently, and an Ant episode is chaotic).
 
 ``--run`` takes several runs, and ``--seed-index all`` every seed of each: runs alike but for
 their seed (the same config, method and episode length) share one compiled program; ``--precision
@@ -113,7 +114,7 @@ def evaluate_command(args, log=print) -> list[dict]:
   from hyperjax.envs import task_vector
   run_states = getattr(args, "run_states", False)
   if run_states and args.episodes is not None:
-    raise ValueError("--run-states scores the run's own eval episodes: drop --episodes")
+    raise ValueError("--run-states scores the run's final evaluation's episodes: drop --episodes")
   episodes = DEFAULT_EPISODES if args.episodes is None else args.episodes
   if not 1 <= episodes <= MAX_EPISODES:
     raise ValueError(f"--episodes must be between 1 and {MAX_EPISODES}, got {episodes}")
@@ -157,8 +158,9 @@ def evaluate_command(args, log=print) -> list[dict]:
     if spec.note:
       print(f"[evaluate] note: {spec.note}", file=sys.stderr)
     stats = spec.obs_stats if spec.cfg.obs_norm else None
-    if run_states:
-      keys = run_eval_keys(spec.cfg, spec.seed)
+    if run_states:   # the final evaluation's states
+      keys = (episode_keys(0, spec.cfg.final_eval_envs) if spec.cfg.final_eval_envs
+              else run_eval_keys(spec.cfg, spec.seed))
     ret, length, speed, task_vel = jax.device_get(
         scores_fn(spec.params, spec.frozen, stats, task, keys))
     scores = Scores(*(np.asarray(x) for x in (ret, length, speed, task_vel)))

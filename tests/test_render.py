@@ -281,7 +281,7 @@ def test_evaluate_from_the_runs_own_states_gives_its_final_evaluation(pretrain_r
 def test_final_eval_envs_scores_the_episodes_evaluate_plays(tmp_path, capsys):
   """``--final-eval-envs 24``: the run's final evaluation (and a target check's, the same
   program) plays the 24 episodes ``hyperjax evaluate --episodes 24`` plays, not the rows' 10
-  eval envs from their own first states; the rows keep theirs."""
+  eval envs from their own first states; the rows keep theirs. ``--run-states`` replays it."""
   import csv
   import json
   run, out = tmp_path / "pretrain", tmp_path / "scores.json"
@@ -294,10 +294,10 @@ def test_final_eval_envs_scores_the_episodes_evaluate_plays(tmp_path, capsys):
   for ours, theirs in (("mean_return", "eval_return"), ("stderr", "eval_return_stderr"),
                        ("speed", "eval_speed"), ("mean_length", "eval_length")):
     assert scored[ours] == pytest.approx(float(rows[-1][theirs]), rel=1e-4), ours
+  # --run-states replays the final evaluation: here its 24 episodes, not the rows' 10
   assert main(["evaluate", "--run", str(run), "--run-states", "--json", str(out)]) == 0
-  (own,) = json.load(open(out))["policies"]   # the rows' 10 first states: another score
-  assert own["episodes"] == 10
-  assert own["mean_return"] != pytest.approx(scored["mean_return"], rel=1e-3)
+  (own,) = json.load(open(out))["policies"]
+  assert own["episodes"] == 24 and own["episode_returns"] == scored["episode_returns"]
   assert json.load(open(run / "config.json"))["config"]["final_eval_envs"] == 24
 
 
@@ -354,7 +354,8 @@ def test_evaluate_scores_every_seed_of_a_transfer_run(pretrain_run, tmp_path, ca
     (["--seed-index", "first"], "--seed-index must be an integer or all, got 'first'"),
     (["--seed-index", "3"], "--seed-index 3 is out of range"),
     (["--precision", "low"], "--precision must be one of default, highest, got 'low'"),
-    (["--run-states", "--episodes", "8"], "--run-states scores the run's own eval episodes"),
+    (["--run-states", "--episodes", "8"],
+     "--run-states scores the run's final evaluation's episodes"),
     (["--run-states", "--dir", "+x"], "--run-states applies to a pretrain run's own task"),
     (["--json", "{tmp}/no/such/folder/s.json"], "its folder"),
     (["--steps", "-1"], "--steps must be positive, got -1"),
