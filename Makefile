@@ -1,4 +1,5 @@
-# hyperjax: `make test`, `make pretrain`, `make transfer DIR=-x`, `make sweep`, `make figures`.
+# hyperjax: `make test` (`make test-all`), `make pretrain`, `make transfer DIR=-x`, `make sweep`,
+# `make figures`.
 # Every target creates .venv if missing. On a machine that already has the dependencies (the
 # offline GPU machine) use `make <target> PY_RUN=python3` to skip the venv.
 SHELL := /bin/bash
@@ -18,7 +19,7 @@ COMMON = $(call opt,PRESET,--preset) $(call opt,SEEDS,--seeds) $(call opt,STEPS,
          $(if $(FORCE),--force,) $(if $(QUIET),--quiet,) $(if $(DETERMINISTIC),--deterministic,) \
          $(ARGS)
 
-.PHONY: test pretrain transfer transfer-all sweep figures bench render evaluate osmesa clean
+.PHONY: test test-all pretrain transfer transfer-all sweep figures bench render evaluate osmesa clean
 
 $(STAMP): pyproject.toml
 	@test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
@@ -34,8 +35,18 @@ $(STAMP): pyproject.toml
 # process, writing files) leave a core idle that a third fills (2026-12-14: the suite in 12 min
 # 28 s with three, 13 min 49 s with two, in the same tree but for two merged tests).
 TEST_WORKERS ?= 3
+# `make test` (CI's command) leaves out the tests marked `tools`: eleven end-to-end runs of
+# experiments/ probes and diagnostics on tiny cases (compile_probe, xla_probe, gpu_tune,
+# gpu_session's stage 3, profile_update, eval_programs, episode_ends, perturb_llp,
+# critic_gradients), ~19% of the suite's time; bench.py's tiny run stays in. The whole suite took
+# 14 min 50 s of pytest (16 min 06 s for `bash .ci/run`) in a fresh clone on 2026-12-25 at
+# ~10:47 UTC, past CI's 15 minutes. `make test-all` runs every test.
+TEST_MARK ?= not tools
 test: $(DEPS) osmesa
-	$(PY_RUN) -m pytest -q --durations=15 $(if $(filter-out 0,$(TEST_WORKERS)),$(shell $(PY_RUN) -c 'import xdist' 2>/dev/null && printf -- '-n %s --dist loadfile --no-loadscope-reorder' $(TEST_WORKERS)),) tests
+	$(PY_RUN) -m pytest -q --durations=15 $(if $(TEST_MARK),-m "$(TEST_MARK)",) $(if $(filter-out 0,$(TEST_WORKERS)),$(shell $(PY_RUN) -c 'import xdist' 2>/dev/null && printf -- '-n %s --dist loadfile --no-loadscope-reorder' $(TEST_WORKERS)),) tests
+
+test-all:
+	$(MAKE) test TEST_MARK=
 
 pretrain: $(DEPS)
 	$(PY_RUN) -m hyperjax pretrain $(COMMON) $(call opt,TRACE_CACHE,--trace-cache)

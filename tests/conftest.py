@@ -85,6 +85,9 @@ def long_run_jit():
 def pytest_configure(config):
   config.addinivalue_line("markers", "fusion_emitters: runs in a process of its own with XLA's "
                           "default CPU emitters (see tests/conftest.py)")
+  config.addinivalue_line("markers", "tools: runs an experiments/ tool (a GPU session's probe or "
+                          "diagnostic) end to end on a tiny case; `make test-all` runs these, "
+                          "`make test` (CI's) leaves them out (see the Makefile)")
 
 
 _FUSION_REPORT_ENV = "HYPERJAX_TEST_FUSION_REPORT"   # where such a process writes its outcomes

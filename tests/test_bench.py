@@ -190,6 +190,7 @@ def test_bench_determinism_is_bitwise_on_the_cpu(bench):
   assert "bitwise equal: True" in table
 
 
+@pytest.mark.tools
 def test_profile_update_tiny_and_pick(tmp_path):
   proc = _run("profile_update.py", "--tiny", "--out", str(tmp_path))
   assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
@@ -307,6 +308,7 @@ def test_bench_bad_brax_caps_is_a_one_line_error(tmp_path):
   assert not (tmp_path / "b" / "bench.json").exists()
 
 
+@pytest.mark.tools
 def test_compile_probe_times_the_cli_programs_and_applies_overrides():
   proc = _run("compile_probe.py", "--preset", "smoke", "--env", "point", "--chunks", "2",
               "--batch-size", "64", "--critic-hidden", "32,32", "--obs-norm", "false",
@@ -335,6 +337,7 @@ def test_compile_probe_times_the_cli_programs_and_applies_overrides():
   assert str(invalid.value) == "compile_probe.py: batch_size must be positive, got 0"
 
 
+@pytest.mark.tools
 def test_compile_probe_lower_only_times_each_of_the_four_programs():
   proc = _run("compile_probe.py", "--preset", "smoke", "--env", "point", "--lower-only",
               timeout=120)
@@ -368,6 +371,7 @@ def point_llp(tmp_path_factory):
   return run
 
 
+@pytest.mark.tools
 def test_episode_ends_on_a_point_run_and_its_errors(point_llp):
   run = point_llp
   ee = _experiment_module("episode_ends")
@@ -381,6 +385,7 @@ def test_episode_ends_on_a_point_run_and_its_errors(point_llp):
       "episode_ends.py: --seed-index 1 is out of range: the run has 1 seed(s), indices 0..0")
 
 
+@pytest.mark.tools
 def test_eval_programs_scores_the_llp_alike_in_a_check_and_a_row_on_the_point_task(point_llp,
                                                                                   tmp_path):
   """experiments/eval_programs.py puts the LLP into the trainer's programs: repeat 0's check is
@@ -455,6 +460,7 @@ def test_eval_programs_scores_the_llp_alike_in_a_check_and_a_row_on_the_point_ta
     assert str(e.value) == f"eval_programs.py: {message}", argv
 
 
+@pytest.mark.tools
 def test_gpu_tune_tiny_runs_variants_then_combines_the_ones_above_the_reference(tmp_path):
   """experiments/gpu_tune.sh at CPU scale: a table row per variant, and COMBINE's pick (the base
   never counts; REF below every run keeps them all) with the flags it ran. EXTRA's --seeds wins
@@ -522,6 +528,7 @@ def test_gpu_tune_table_says_where_each_seed_of_a_vmapped_run_passed(tmp_path):
                        "| A-base | 3 | 1889 | 1889 | 83.6 (16,596,992) |"]
 
 
+@pytest.mark.tools
 def test_gpu_session_stage_3_runs_only_the_brax_trainer_asked_for(tmp_path):
   """experiments/gpu_session.sh 3 at CPU scale with BRAX=ppo: Brax's PPO alone, with no SAC cap
   to give (a cap of 0 for the one not run used to fail the whole call), next to ours taken from
@@ -578,6 +585,7 @@ def test_gpu_session_stage_2_passes_the_directions_asked_for(tmp_path):
   assert "--dir=-x,-y" in transfer_args(DIRS="-x,-y")
 
 
+@pytest.mark.tools
 def test_xla_probe_tiny_one_row_per_setting_and_seed_count_and_failures_shown(tmp_path):
   """experiments/xla_probe.sh at CPU scale: a fresh process per XLA_FLAGS setting (a setting
   XLA rejects becomes a "failed" row, not a crash), then the extra seed counts with the first,
@@ -763,6 +771,7 @@ ENTRY %main (x: f32[4]) -> f32[4] {
   assert "| body.1 | w | 8 | 4 |" in proc.stdout
 
 
+@pytest.mark.tools
 def test_compile_probe_trace_sums_scopes_and_its_compile_cache_serves_the_next(tmp_path):
   """--trace DIR profiles one more chunk and sums its kernels by named scope. --compile-cache DIR
   (given to the same probe, to compile once for both tests): the first probe stores its compiled
@@ -832,6 +841,7 @@ def test_perturb_llp_moves_by_the_given_sizes_with_or_without_the_signs():
   assert rows == [dict(move="a", returns=[3.0, 5.0], lengths=[3, 5], gaps=[2.0, 2.0])]
 
 
+@pytest.mark.tools
 def test_perturb_llp_on_a_point_run_and_its_errors(point_llp, tmp_path, capsys):
   from hyperjax.cli import main
   run, fine = point_llp, str(tmp_path / "fine")
@@ -904,6 +914,7 @@ def test_critic_gradients_cosine_and_action_gradients_against_finite_differences
   assert not np.allclose(grads[0], grads[1])   # each critic its own gradient
 
 
+@pytest.mark.tools
 def test_critic_gradients_on_a_point_run_and_its_errors(point_llp, tmp_path, capsys):
   from hyperjax.cli import main
   run, fine = point_llp, str(tmp_path / "fine")
