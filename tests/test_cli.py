@@ -423,6 +423,19 @@ def test_figures_writes_pngs_and_results_table(workspace, transfer_run):
         ("-x", "hlp", "finetune")]
 
 
+@pytest.mark.parametrize("target, mark", [("test", "not tools"), ("test-all", None)])
+def test_make_test_leaves_out_the_tools_tests_and_test_all_runs_them(target, mark):
+  """`make test` (CI's command) deselects the `tools` tests; `make test-all` runs every test (a
+  dry run: nothing runs)."""
+  proc = subprocess.run(["make", "-n", target, "PY_RUN=python3"], cwd=REPO, capture_output=True,
+                        text=True, timeout=60)
+  assert proc.returncode == 0, proc.stderr
+  (line,) = [x for x in proc.stdout.splitlines() if " -m pytest " in x]
+  assert (f'-m "{mark}"' in line) == (mark is not None) and line.endswith(" tests"), line
+  if mark is None:
+    assert " -m " not in line.split(" -m pytest ", 1)[1], line
+
+
 @pytest.mark.parametrize("target", ["pretrain", "transfer", "transfer-all"])
 def test_make_variables_become_cli_options(target):
   """The Make variables of README's list reach the command line (a dry run: nothing runs)."""
