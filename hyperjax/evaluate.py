@@ -35,7 +35,7 @@ import numpy as np
 
 from hyperjax import runio
 from hyperjax.config import MAX_FINAL_EVAL_ENVS
-from hyperjax.train import at_precision, episode_keys, episode_sums, init_keys
+from hyperjax.train import FINAL_EVAL_SEED, at_precision, episode_keys, episode_sums, init_keys
 
 MAX_EPISODES = MAX_FINAL_EVAL_ENVS
 DEFAULT_EPISODES = 256
@@ -86,9 +86,12 @@ def make_scores(env, policy, steps: int, precision: str = "default"):
 
 
 def run_eval_keys(cfg, seed: int) -> jax.Array:
-  """The keys a pretrain run drew its eval envs' first states from (``train.init_keys`` of the
-  seed's key, ``PRNGKey(seed)`` as ``commands`` makes it): scored from them, a run's policy gives
-  its final evaluation again."""
+  """The keys of a pretrain run's final evaluation's first states: with ``final_eval_envs`` N
+  ``episode_keys(FINAL_EVAL_SEED, N)``, else those it drew its eval envs' from (``train.init_keys``
+  of the seed's key, ``PRNGKey(seed)`` as ``commands`` makes it). Scored from them, a run's policy
+  gives its final evaluation again."""
+  if cfg.final_eval_envs:
+    return episode_keys(FINAL_EVAL_SEED, cfg.final_eval_envs)
   return init_keys(cfg, jax.random.PRNGKey(seed))[1][cfg.num_envs:]
 
 
@@ -158,9 +161,8 @@ def evaluate_command(args, log=print) -> list[dict]:
     if spec.note:
       print(f"[evaluate] note: {spec.note}", file=sys.stderr)
     stats = spec.obs_stats if spec.cfg.obs_norm else None
-    if run_states:   # the final evaluation's states
-      keys = (episode_keys(0, spec.cfg.final_eval_envs) if spec.cfg.final_eval_envs
-              else run_eval_keys(spec.cfg, spec.seed))
+    if run_states:
+      keys = run_eval_keys(spec.cfg, spec.seed)
     ret, length, speed, task_vel = jax.device_get(
         scores_fn(spec.params, spec.frozen, stats, task, keys))
     scores = Scores(*(np.asarray(x) for x in (ret, length, speed, task_vel)))

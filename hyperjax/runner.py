@@ -301,7 +301,7 @@ def run_training(cfg, env, policy, keys, hparams, frozen, labels: Sequence[dict]
   final = None   # the final evaluation, when a target check gave it
   # With final_eval_envs the target is judged by its N episodes alone: a row reaching it (its
   # num_eval_envs episodes) is checked, as one within target_check of it is.
-  margin = target_check if target_check is not None or not cfg.final_eval_envs else 0.0
+  margin = 0.0 if target_check is None and cfg.final_eval_envs else target_check
   for k in range(start_chunk, cfg.num_chunks):
     state, metrics = chunk_compiled(state, hparams, frozen)
     metrics = jax.device_get(metrics)

@@ -112,6 +112,11 @@ def episode_sums(step: Callable, act: Callable, env_state, length: int):
   return carry[1:5]
 
 
+# The episode seed of a final evaluation with ``final_eval_envs``: `hyperjax evaluate`'s default
+# ``--episode-seed``, so that its ``--episodes N`` plays the same initial states.
+FINAL_EVAL_SEED = 0
+
+
 def episode_keys(seed: int, episodes: int) -> jax.Array:
   """The initial states' keys of ``hyperjax evaluate`` and of a final evaluation with
   ``final_eval_envs``: episode i starts from ``jax.random.split(PRNGKey(seed), episodes)[i]``.
@@ -419,10 +424,10 @@ def make_train(cfg: Config, env, policy: Policy, static_delay: bool = True,
   def evaluate(state: TrainState, hp: HParams, frozen):
     """The final evaluation (and a target check's): one deterministic episode in each of the
     ``num_eval_envs`` eval envs from their own first states, or, with ``final_eval_envs`` N, in
-    N envs reset here from ``episode_keys(0, N)``: the episodes ``hyperjax evaluate --episodes
-    N`` plays, the same for every seed."""
+    N envs reset here from ``episode_keys(FINAL_EVAL_SEED, N)``: the episodes ``hyperjax
+    evaluate --episodes N`` plays, the same for every seed."""
     if cfg.final_eval_envs:
-      env_state = reset_fn(episode_keys(0, cfg.final_eval_envs), hp.task)
+      env_state = reset_fn(episode_keys(FINAL_EVAL_SEED, cfg.final_eval_envs), hp.task)
     else:
       env_state = jax.tree.map(lambda x: x[num_envs:num_envs + num_eval],
                                reset_eval_envs(state.env_state))
