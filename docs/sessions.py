@@ -5,6 +5,7 @@ direction."""
 import csv
 import importlib.util
 import io
+import json
 import os
 import re
 import statistics
@@ -20,6 +21,20 @@ def session(folder):
   module = importlib.util.module_from_spec(spec)
   spec.loader.exec_module(module)
   return module
+
+
+def evaluated(here, name):
+  """The scored policies of a `hyperjax evaluate --json` file, docs/<session>/<name>.json."""
+  with open(os.path.join(here, name + ".json")) as f:
+    return json.load(f)["policies"]
+
+
+def paired_interval(diffs):
+  """The mean of ``diffs`` and its 95% t interval, "+1.0 [95% t -2.0, +4.0]" (the fifty-seventh
+  and later sessions' scripts print these)."""
+  from hyperjax.figures import difference_ci
+  d, lo, hi = difference_ci(diffs, [0.0] * len(diffs), paired=True)
+  return f"{d:+,.1f} [95% t {lo:+,.1f}, {hi:+,.1f}]"
 
 
 def chunk_evals(log):

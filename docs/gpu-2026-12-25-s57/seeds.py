@@ -12,16 +12,15 @@ files here: `python docs/gpu-2026-12-25-s57/seeds.py` prints
 - the thirty-sixth session's LLP over 1,024 episodes against its CPU scores over 256;
 then the tallies: how many knew 6,000 within 120 s, and the sessions' totals."""
 import contextlib
+import functools
 import io
-import json
 import os
 import re
 import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, os.pardir, os.pardir))
-from docs.sessions import check_runs, print_tally  # noqa: E402
-from hyperjax.figures import difference_ci  # noqa: E402
+from docs.sessions import check_runs, evaluated, paired_interval, print_tally  # noqa: E402
 
 CALLS = {56: 1, 57: 1, 58: 2, 59: 3, 60: 3, 61: 3, 62: 4}
 # single-seed runs of the preset before this session, and those within 120 s
@@ -30,19 +29,12 @@ DEFAULT = ["call1-ev-default", "call2-ev-default-s58", "call3-ev-default-s59-61"
            "call4-ev-default-s62"]
 CPU_256 = {0: 7008.8, 1: 5977.7}   # docs/gpu-2026-12-21-s36/evaluate-256-cpu.json, this CPU
 BLOCK = 16
-
-
-def policies(name):
-  return json.load(open(os.path.join(HERE, name + ".json")))["policies"]
+policies = functools.partial(evaluated, HERE)
+interval = paired_interval
 
 
 def key(p):
   return (os.path.basename(p["run"]).replace(".tgz", ""), p["seed"])
-
-
-def interval(diffs):
-  d, lo, hi = difference_ci(diffs, [0.0] * len(diffs), paired=True)
-  return f"{d:+,.1f} [95% t {lo:+,.1f}, {hi:+,.1f}]"
 
 
 with contextlib.redirect_stdout(io.StringIO()) as rows_text:

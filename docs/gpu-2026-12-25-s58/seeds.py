@@ -14,31 +14,23 @@ files here: `python docs/gpu-2026-12-25-s58/seeds.py` prints
   5 and 100 steps, and the first 256 of 1,024 against a batch of 256 (1,000 steps);
 then the tallies: how many knew 6,000 within 120 s, and the sessions' totals."""
 import contextlib
+import functools
 import io
-import json
 import os
 import re
 import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, os.pardir, os.pardir))
-from docs.sessions import check_runs, print_tally  # noqa: E402
-from hyperjax.figures import difference_ci  # noqa: E402
+from docs.sessions import check_runs, evaluated, paired_interval, print_tally  # noqa: E402
 
 CALLS = {63: 1, 64: 1, 65: 2, 66: 2, 67: 2, 68: 3, 69: 3, 70: 3, 71: 4, 72: 4, 73: 5}
 # single-seed runs of the preset before this session, and those within 120 s
 EARLIER = (72, 25)
 EVALUATE = ["call1-ev-s63-64", "call2-ev-s65-67", "call3-ev-s68-70", "call4-ev-s71-72"]
 CHECKED = 256   # --final-eval-envs
-
-
-def policies(name):
-  return json.load(open(os.path.join(HERE, name + ".json")))["policies"]
-
-
-def interval(diffs):
-  d, lo, hi = difference_ci(diffs, [0.0] * len(diffs), paired=True)
-  return f"{d:+,.1f} [95% t {lo:+,.1f}, {hi:+,.1f}]"
+policies = functools.partial(evaluated, HERE)
+interval = paired_interval
 
 
 def mean(xs):
