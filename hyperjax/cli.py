@@ -251,7 +251,8 @@ def build_parser() -> argparse.ArgumentParser:
   e.add_argument("--run-states", action="store_true",
                  help="a pretrain run: its final evaluation's initial states (its own eval "
                  "envs' first states, its num_eval_envs episodes; with final_eval_envs N the N "
-                 "of --episodes N): its final evaluation again")
+                 "of --episodes N): its final evaluation again on the CPU (on a GPU "
+                 "evaluate's program rounds otherwise: near it, not equal)")
   e.add_argument("--episode-seed", type=_parse_int, default=0,
                  help="seed of the episodes' initial states (default: 0)")
   e.add_argument("--steps", type=_parse_int, default=None,

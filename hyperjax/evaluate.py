@@ -13,8 +13,10 @@ until the first terminal step; a truncated episode runs the full length). One li
 stdout; ``--json`` also writes every episode's numbers. ``--run-states`` scores a pretrain run's
 policy from its final evaluation's initial states instead: the run's own eval envs' first states
 (its ``num_eval_envs`` episodes), or with ``final_eval_envs`` N the N of ``--episodes N``. That is
-the run's final evaluation again, a check that the saved policy is the one the run scored (on
-the same backend: another one rounds differently, and an Ant episode is chaotic).
+the run's final evaluation again on the CPU, a check that the saved policy is the one the run
+scored. Not exactly on a GPU, where ``evaluate``'s program and the trainer's round differently and
+an Ant episode is chaotic (-42.8 and -4.3 from two runs' 256-episode final evaluations on an H200,
+BENCHMARKS.md "Fifty-ninth GPU session"), nor on another backend.
 
 ``--run`` takes several runs, and ``--seed-index all`` every seed of each: runs alike but for
 their seed (the same config, method and episode length) share one compiled program; ``--precision
@@ -88,8 +90,8 @@ def make_scores(env, policy, steps: int, precision: str = "default"):
 def run_eval_keys(cfg, seed: int) -> jax.Array:
   """The keys of a pretrain run's final evaluation's first states: with ``final_eval_envs`` N
   ``episode_keys(FINAL_EVAL_SEED, N)``, else those it drew its eval envs' from (``train.init_keys``
-  of the seed's key, ``PRNGKey(seed)`` as ``commands`` makes it). Scored from them, a run's policy
-  gives its final evaluation again."""
+  of the seed's key, ``PRNGKey(seed)`` as ``commands`` makes it). Scored from them on the CPU, a
+  run's policy gives its final evaluation again."""
   if cfg.final_eval_envs:
     return episode_keys(FINAL_EVAL_SEED, cfg.final_eval_envs)
   return init_keys(cfg, jax.random.PRNGKey(seed))[1][cfg.num_envs:]

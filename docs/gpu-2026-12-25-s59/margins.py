@@ -14,13 +14,14 @@ import glob
 import json
 import os
 import re
+import sys
 import tarfile
 
 DOCS = os.path.join(os.path.dirname(os.path.abspath(__file__)), os.pardir)
+sys.path.insert(0, os.path.join(DOCS, os.pardir))
+from docs.sessions import CHECK, STOP  # noqa: E402   a short check's line; a check's stop
+
 ROW = re.compile(r"chunk (\d+)/\d+ .*eval return \(at [\d.]+M\) ([\d.]+)")
-CHECK = re.compile(r"target check after chunk (\d+): mean eval return ([\d.]+)")
-BY_CHECK = re.compile(r"reached: mean eval return [\d.]+ at [\d.]+M env steps \(the params at "
-                      r"the chunk's end, checked at once\), known after ([\d.]+)s")
 BY_ROW = re.compile(r"reached: mean eval return [\d.]+ at [\d.]+M env steps, known after "
                     r"([\d.]+)s; stopping at")
 TARGET = 6000.0
@@ -44,13 +45,14 @@ def runs(folders=FOLDERS):
   out = []
   for log_path in sorted(p for folder in folders
                          for p in glob.glob(os.path.join(DOCS, folder, "call*-pre-s*.log"))):
-    log = open(log_path).read()
-    if "target check" not in log and not BY_CHECK.search(log):
+    with open(log_path) as f:
+      log = f.read()
+    if "target check" not in log and not STOP.search(log):
       continue   # no check was ever due (no row came within 1,000 of 6,000)
     rows = {int(k): float(v) for k, v in ROW.findall(log)}
-    short = {int(k): float(v) for k, v in CHECK.findall(log)}
-    by_check, by_row = BY_CHECK.search(log), BY_ROW.search(log)
-    stop = (("check", max(rows), float(by_check.group(1))) if by_check
+    short = {int(k): float(v) for k, v, _ in CHECK.findall(log)}
+    by_check, by_row = STOP.search(log), BY_ROW.search(log)
+    stop = (("check", max(rows), float(by_check.group(3))) if by_check
             else ("row", float(by_row.group(1))) if by_row else None)
     cost = 1.58 if "over 256 episodes" in log else 1.40
     name = os.path.basename(os.path.dirname(log_path))[-3:] + "/" + os.path.basename(log_path)

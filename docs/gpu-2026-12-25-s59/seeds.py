@@ -20,7 +20,8 @@ import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, os.pardir, os.pardir))
-from docs.sessions import check_runs, evaluated, paired_interval, print_tally  # noqa: E402
+from docs.sessions import (check_runs, evaluated, paired_interval, pretrain_line,  # noqa: E402
+                           print_tally)
 
 CALLS = {74: 1, 75: 1, 76: 2, 77: 2, 78: 2, 79: 3, 80: 3, 81: 3, 82: 4}
 # single-seed runs of the preset before this session, and those within 120 s
@@ -32,7 +33,8 @@ interval = paired_interval
 
 
 def log_of(seed):
-  return open(os.path.join(HERE, f"call{CALLS[seed]}-pre-s{seed}.log")).read()
+  with open(os.path.join(HERE, f"call{CALLS[seed]}-pre-s{seed}.log")) as f:
+    return f.read()
 
 
 def final_of(seed):
@@ -45,8 +47,7 @@ print(rows_text.getvalue(), end="")
 if diffs:
   print(f"a {CHECKED}-episode check minus the 16-episode row scoring the same params, "
         f"{len(diffs)} pairs: {interval(diffs)}; {sum(d > 0 for d in diffs)} above")
-passed = [s for s in CALLS if "6,000 reached" in rows_text.getvalue().split(
-    f"pretrain seed {s}:")[1].split("\n")[0]]
+passed = [s for s in CALLS if "; 6,000 reached;" in pretrain_line(log_of(s), s)]
 print(f"{len(passed)} of {len(CALLS)} passed 6,000 during training (seeds "
       + ", ".join(map(str, passed)) + ")")
 
