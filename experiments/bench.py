@@ -98,10 +98,12 @@ class _Reached(Exception):
 
 
 class _ThresholdWatch:
-  """A metrics 'writer' that remembers when the mean eval return first reached the threshold."""
+  """A metrics 'writer' that remembers when the mean eval return first reached the threshold.
+  ``rows_count``: whether a chunk's row may reach it (False under the trainer's rule with
+  final_eval_envs, where only an evaluation over those episodes does: see ``final_reached``)."""
 
-  def __init__(self, threshold, t0, stop=True):
-    self.threshold, self.t0, self.stop = threshold, t0, stop
+  def __init__(self, threshold, t0, stop=True, rows_count=True):
+    self.threshold, self.t0, self.stop, self.rows_count = threshold, t0, stop, rows_count
     self.reached = None
     self.curve = []
 
@@ -109,44 +111,94 @@ class _ThresholdWatch:
     steps = rows[0]["env_steps"]
     ret = float(np.mean([r["eval_return"] for r in rows]))
     self.curve.append((steps, ret, time.perf_counter() - self.t0))
-    if self.reached is None and ret >= self.threshold:
+    if self.reached is None and self.rows_count and ret >= self.threshold:
       self.reached = dict(env_steps=steps, wall_s=time.perf_counter() - self.t0, eval_return=ret)
       if self.stop:
         raise _Reached()
 
 
-def bench_ours(preset, threshold, time_cap, seeds, log, env_name="ant", steps=None):
-  """Wall-clock (compile included) and env steps until the mean eval return >= threshold."""
+def final_reached(curve, threshold):
+  """Under the trainer's rule with final_eval_envs (only an evaluation over those episodes
+  reaches a target): the last entry of ``curve`` (the final evaluation; a target check that
+  reached the threshold is one) as a ``reached`` entry, or None below the threshold."""
+  if not curve or not curve[-1][1] >= threshold:
+    return None
+  steps, ret, wall = curve[-1]
+  return dict(env_steps=steps, wall_s=wall, eval_return=ret)
+
+
+def measure_text(target_check, final_eval_envs, num_eval_envs, trace_cache=False, stop=True):
+  """How our time to threshold was known, for the table's note: the trainer's own stop, or
+  (``stop`` False: a finished run without --target-return) the rule applied to its rows."""
+  flags = " ".join(([f"--target-check {target_check:g}"] if target_check is not None else [])
+                   + ([f"--final-eval-envs {final_eval_envs}"] if final_eval_envs else []))
+  row = f"row ({num_eval_envs} episodes, of params one eval episode old)"
+  episodes = final_eval_envs or num_eval_envs
+  if target_check is None and not final_eval_envs:
+    how = f"the first {row} reaching the threshold"
+  else:
+    near = (f"within {target_check:,g} of the threshold" if target_check is not None
+            else "reaching the threshold")
+    how = (f"after a {row} {near} the params at the chunk's end are evaluated at once over "
+           f"{episodes} episodes, and " + (f"only a {episodes}-episode evaluation reaches it"
+                                           if final_eval_envs else "a row or such a check stops "
+                                           "the run"))
+  cache = "; its programs loaded from the trace cache" if trace_cache else ""
+  if not stop:
+    return (f"read from a finished run without `--target-return`"
+            + (f" (`{flags}`)" if flags else "") + f": {how}{cache}")
+  return f"the trainer's own stop (`{f'--target-return {flags}'.rstrip()}`): {how}{cache}"
+
+
+def bench_ours(preset, threshold, time_cap, seeds, log, env_name="ant", steps=None,
+               target_check=None, final_eval_envs=0, trace_cache=None):
+  """Wall-clock (compile included) and env steps until the mean eval return >= threshold, by the
+  trainer's own measure: with ``target_check`` (its --target-check) a row within that of the
+  threshold has the params at the chunk's end evaluated at once; with ``final_eval_envs`` that
+  evaluation and the final one run over so many episodes, and only they count (a row reaching
+  the threshold is checked, not taken). ``trace_cache``: a folder to load the programs from
+  (and store them in), as `hyperjax pretrain --trace-cache` does: a repeated run's compile."""
   from hyperjax.commands import build_env
   from hyperjax.config import make_config
   from hyperjax.ddpg import make_actor_policy
   from hyperjax.runner import run_training, stack_hparams
-  cfg = make_config(preset, env=env_name, steps=steps)
+  cfg = make_config(preset, env=env_name, steps=steps, final_eval_envs=final_eval_envs or None)
+  cache = None
+  if trace_cache:
+    from hyperjax.tracecache import Cache
+    cache = Cache(trace_cache)
   env = build_env(cfg)
   policy = make_actor_policy(env.observation_size, env.action_size, cfg.actor_hidden,
                              cfg.layer_norm)
   keys = jnp.stack([jax.random.PRNGKey(s) for s in range(seeds)])
   labels = [dict(method="pretrain", direction="any", seed=s) for s in range(seeds)]
   t0 = time.perf_counter()
-  watch = _ThresholdWatch(threshold, t0, stop=False)
-  # The trainer's own stop (--target-return): after the chunk that reached it, then its final
-  # evaluation, whose row the watch also records.
+  watch = _ThresholdWatch(threshold, t0, stop=False, rows_count=not cfg.final_eval_envs)
+  # The trainer's own stop (--target-return): after the chunk that reached it (or the check
+  # that did), then its final evaluation, whose row the watch also records.
   result = run_training(cfg, env, policy, keys, stack_hparams([cfg.hparams()] * seeds), {},
                         labels, writer=watch, quiet=True, time_limit_s=time_cap,
-                        target_return=threshold)
+                        target_return=threshold, target_check=target_check, trace_cache=cache)
+  reached = final_reached(watch.curve, threshold) if cfg.final_eval_envs else watch.reached
   out = dict(trainer="hyperjax DDPG (twin critics)", preset=preset, seeds=seeds,
-             threshold=threshold, reached=watch.reached, curve=watch.curve,
-             wall_s=time.perf_counter() - t0, compile_s=result.compile_s)
-  log(f"hyperjax {preset}: reached {watch.reached} (cap {time_cap}s)")
+             threshold=threshold, reached=reached, curve=watch.curve,
+             wall_s=time.perf_counter() - t0, compile_s=result.compile_s,
+             target_check=target_check, final_eval_envs=cfg.final_eval_envs,
+             measure=measure_text(target_check, cfg.final_eval_envs, cfg.num_eval_envs,
+                                  bool(cache)))
+  log(f"hyperjax {preset}: reached {reached} (cap {time_cap}s)")
   return out
 
 
 def ours_from_run(run_dir, threshold, log):
   """The time-to-threshold entry of a finished ``hyperjax pretrain`` run (its metrics.csv):
   mean eval return over the run's seeds per eval point; ``wall_s`` counts from the start of
-  ``run_training`` (compile included, Python and JAX start-up not)."""
+  ``run_training`` (compile included, Python and JAX start-up not). A run with final_eval_envs
+  is judged as its trainer judged it: only the final evaluation (the last eval point; a target
+  check that stopped the run is it) can reach the threshold, not a row."""
   from hyperjax.runio import read_config, read_metrics
   meta = read_config(run_dir)
+  final_envs = int((meta.get("config") or {}).get("final_eval_envs") or 0)
   by_steps = {}
   for r in read_metrics(os.path.join(run_dir, "metrics.csv")):
     by_steps.setdefault(int(r["env_steps"]), []).append(r)
@@ -156,12 +208,19 @@ def ours_from_run(run_dir, threshold, log):
     ret = float(np.mean([float(r["eval_return"]) for r in rows]))
     wall = max(float(r["wall_s"]) for r in rows)
     curve.append((steps, ret, wall))
-    if reached is None and ret >= threshold:
+    if reached is None and not final_envs and ret >= threshold:
       reached = dict(env_steps=steps, wall_s=wall, eval_return=ret)
+  if final_envs:
+    reached = final_reached(curve, threshold)
   seeds = len(meta.get("seeds", [])) or 1
+  stopping = meta.get("stopping") or {}
   out = dict(trainer=f"hyperjax DDPG (twin critics), {seeds} seed(s) under vmap",
              preset=meta.get("preset"), seeds=seeds, threshold=threshold, reached=reached,
-             curve=curve, wall_s=curve[-1][2] if curve else float("nan"), run=run_dir)
+             curve=curve, wall_s=curve[-1][2] if curve else float("nan"), run=run_dir,
+             final_eval_envs=final_envs, target_check=stopping.get("target_check"),
+             measure=measure_text(stopping.get("target_check"), final_envs,
+                                  int((meta.get("config") or {}).get("num_eval_envs") or 16),
+                                  stop=stopping.get("target_return") is not None))
   log(f"hyperjax run {run_dir}: reached {reached}; last eval {curve[-1] if curve else None}")
   return out
 
@@ -406,6 +465,8 @@ def write_markdown(results, path):
                    f"{best:.0f} |" if reached else
                    f"| {r['trainer']} | not reached in {r['wall_s']:.0f} s | - | {best:.0f} |")
     lines.append("")
+    if results.get("ours", {}).get("measure"):
+      lines += [f"hyperjax's time to threshold: {results['ours']['measure']}.", ""]
     times = wall_clock_times([r["curve"] for r in tt])
     if times:   # the same runs at equal wall-clock: what each had reached by then
       lines += ["| eval return known at (wall s, compile incl.) | "
@@ -539,6 +600,31 @@ def check_args(args) -> None:
     raise SystemExit(f"bench.py: --env-steps wants a positive integer, got {args.env_steps}")
   if args.preset not in PRESETS:
     raise SystemExit(f"bench.py: --preset wants one of {', '.join(PRESETS)}, got {args.preset!r}")
+  args.target_check = parse_target_check(args.target_check)
+  from hyperjax.config import MAX_FINAL_EVAL_ENVS
+  if not 0 <= args.final_eval_envs <= MAX_FINAL_EVAL_ENVS:
+    raise SystemExit(f"bench.py: --final-eval-envs wants an integer from 0 to "
+                     f"{MAX_FINAL_EVAL_ENVS}, got {args.final_eval_envs}")
+  if args.trace_cache:
+    from hyperjax.cli import UsageError, _check_cache_dir
+    try:
+      args.trace_cache = _check_cache_dir("--trace-cache", args.trace_cache)
+    except UsageError as e:
+      raise SystemExit(f"bench.py: {e}") from None
+
+
+def parse_target_check(text) -> float | None:
+  """--target-check's value: a finite margin >= 0, or None for 'off'."""
+  if str(text).strip().lower() == "off":
+    return None
+  try:
+    value = float(text)
+  except ValueError:
+    value = float("nan")
+  if not (math.isfinite(value) and value >= 0):
+    raise SystemExit(f"bench.py: --target-check wants a finite margin >= 0 or 'off', got "
+                     f"{text!r}")
+  return value
 
 
 def _make_out(path: str) -> None:
@@ -565,6 +651,18 @@ def main(argv=None):
                  help="per-agent env-step budgets instead of the published ones (50M for PPO, "
                       "10M for SAC), e.g. ppo:300000000; evaluations stay as far apart")
   p.add_argument("--preset", default="fast")
+  p.add_argument("--target-check", default="1000", metavar="D|off",
+                 help="the train part: after a row within D of the threshold, evaluate the params "
+                      "at the chunk's end at once and stop if they reach it, as `hyperjax "
+                      "pretrain --target-check D` does ('off': no checks; default 1000)")
+  p.add_argument("--final-eval-envs", type=int, default=256, metavar="N",
+                 help="the train part: episodes of its final evaluation and of each check; with "
+                      "N > 0 only an N-episode evaluation reaches the threshold, as in `hyperjax "
+                      "pretrain --final-eval-envs N` (0: the 16-episode rows count; default 256)")
+  p.add_argument("--trace-cache", default=None, metavar="DIR",
+                 help="the train part: load its programs from DIR (storing them there the first "
+                      "time), as `hyperjax pretrain --trace-cache DIR`: a repeated run's "
+                      "compile (default: traced and compiled in the run)")
   p.add_argument("--ours-run", default=None, metavar="RUN_DIR",
                  help="take our time-to-threshold from this finished pretrain run (instead of "
                       "the `train` part)")
@@ -635,7 +733,10 @@ def main(argv=None):
     results["ours"] = ours_from_run(args.ours_run, threshold, log)
     save()
   elif "train" in parts:
-    results["ours"] = bench_ours(preset, threshold, args.time_cap, 1, log, env_name)
+    results["ours"] = bench_ours(preset, threshold, args.time_cap, 1, log, env_name,
+                                 target_check=args.target_check,
+                                 final_eval_envs=args.final_eval_envs,
+                                 trace_cache=args.trace_cache)
     save()
   for agent in ("ppo", "sac"):
     if agent in parts:

@@ -106,6 +106,61 @@ def test_bench_time_to_threshold_entries_are_consistent(bench):
   assert TRAINER_HEADER in table
 
 
+def test_bench_ours_is_the_trainers_own_stop_by_its_256_episode_evaluation(bench):
+  """By default our entry is known the trainer's way (`--target-check 1000 --final-eval-envs
+  256`): the point task's first row is within 1,000 of the tiny threshold, so the params are
+  checked at once over 256 episodes, and the check (the run's final evaluation, the curve's last
+  entry) is what reached it; the table says how it was measured."""
+  results, table, _ = bench
+  ours = results["ours"]
+  assert ours["target_check"] == 1000.0 and ours["final_eval_envs"] == 256
+  assert ours["reached"] is not None
+  assert (ours["reached"]["env_steps"], ours["reached"]["wall_s"]) == tuple(ours["curve"][-1][::2])
+  assert ("hyperjax's time to threshold: the trainer's own stop (`--target-return --target-check "
+          "1000 --final-eval-envs 256`): after a row (10 episodes") in table
+
+
+def test_threshold_watch_takes_rows_only_where_they_count():
+  """A row at or above the threshold reaches it only where rows count; under the trainer's rule
+  with final_eval_envs only the last entry (the final evaluation) does, and only at or above."""
+  bench = _experiment_module("bench")
+  rows = [dict(env_steps=10, eval_return=120.0), dict(env_steps=10, eval_return=90.0)]
+  for rows_count, reached in ((True, 10), (False, None)):
+    watch = bench._ThresholdWatch(100.0, 0.0, stop=False, rows_count=rows_count)
+    watch.write(rows)   # mean 105
+    assert (watch.reached or {}).get("env_steps") == reached
+  curve = [(10, 105.0, 1.0), (20, 99.5, 2.0)]
+  assert bench.final_reached(curve, 100.0) is None   # a row passed; the final evaluation did not
+  assert bench.final_reached(curve, 99.5) == dict(env_steps=20, wall_s=2.0, eval_return=99.5)
+  assert bench.final_reached([], 0.0) is None
+
+
+def test_ours_from_run_judges_a_gpu_run_as_its_trainer_did(tmp_path):
+  """Two committed GPU runs (their config.json and metrics.csv): seed 81 (fifty-ninth GPU
+  session) had a 16-episode row of 6,114.3, checked at once over 256 episodes (5,994.8), and
+  ran on: with final_eval_envs 256 it did not reach 6,000 (the rule until now took the row).
+  Seed 84 (sixtieth) was stopped by a 256-episode check of 6,043.8 after 97.4 s. The same run
+  relabelled final_eval_envs 0 is read by its rows again."""
+  import tarfile
+  bench = _experiment_module("bench")
+  for tgz in ("gpu-2026-12-25-s59/call3-pre-s81.tgz", "gpu-2026-12-25-s60/call1-pre-s84.tgz"):
+    with tarfile.open(os.path.join(REPO, "docs", tgz)) as tar:
+      tar.extractall(tmp_path, filter="data")
+  s81 = bench.ours_from_run(str(tmp_path / "pre-s81"), 6000.0, lambda s: None)
+  assert s81["reached"] is None and s81["final_eval_envs"] == 256
+  assert max(c[1] for c in s81["curve"]) == pytest.approx(6114.27)
+  assert s81["curve"][-1][1] == pytest.approx(5994.84)
+  s84 = bench.ours_from_run(str(tmp_path / "pre-s84"), 6000.0, lambda s: None)
+  assert s84["reached"] == dict(env_steps=90_324_992, wall_s=97.441, eval_return=6043.82)
+  assert s84["target_check"] == 2000.0 and "within 2,000 of the threshold" in s84["measure"]
+  config = json.loads((tmp_path / "pre-s81" / "config.json").read_text())
+  config["config"]["final_eval_envs"] = 0
+  (tmp_path / "pre-s81" / "config.json").write_text(json.dumps(config))
+  by_rows = bench.ours_from_run(str(tmp_path / "pre-s81"), 6000.0, lambda s: None)
+  assert by_rows["reached"]["eval_return"] == pytest.approx(6114.27)
+  assert by_rows["reached"]["env_steps"] < s81["curve"][-1][0]
+
+
 def test_bench_wall_clock_table_gives_each_trainer_its_return_known_by_then(bench):
   """Equal wall-clock: each column holds the eval return last known by that second ('-'
   before the trainer's first eval), up to the last eval of any trainer."""
@@ -285,6 +340,10 @@ def test_bench_parts_expand_brax_and_reject_unknown_ones(tmp_path):
     (["--threshold", "nan"], "--threshold wants a finite return, got nan"),
     (["--env-steps", "0"], "--env-steps wants a positive integer, got 0"),
     (["--preset", "nope"], "--preset wants one of smoke, cpu, paper, fast, got 'nope'"),
+    (["--target-check", "-1"], "--target-check wants a finite margin >= 0 or 'off', got '-1'"),
+    (["--target-check", "of"], "--target-check wants a finite margin >= 0 or 'off', got 'of'"),
+    (["--final-eval-envs", "-1"], "--final-eval-envs wants an integer from 0 to 65536, got -1"),
+    (["--trace-cache", "{file}"], "--trace-cache {file} exists and is not a directory"),
     (["--out", "{file}/b"], "cannot create output folder {file}/b: Not a directory"),
 ])
 def test_bench_options_that_would_fail_later_are_one_line_errors_first(argv, message, tmp_path):
