@@ -143,7 +143,8 @@ def measure_text(target_check, final_eval_envs, num_eval_envs, trace_cache=False
            f"{episodes} episodes, and " + (f"only a {episodes}-episode evaluation reaches it"
                                            if final_eval_envs else "a row or such a check stops "
                                            "the run"))
-  cache = "; its programs loaded from the trace cache" if trace_cache else ""
+  cache = ("; with `--trace-cache` (a repeated run loads its programs: a warm compile)"
+           if trace_cache else "")
   if not stop:
     return (f"read from a finished run without `--target-return`"
             + (f" (`{flags}`)" if flags else "") + f": {how}{cache}")

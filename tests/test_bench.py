@@ -135,6 +135,23 @@ def test_threshold_watch_takes_rows_only_where_they_count():
   assert bench.final_reached([], 0.0) is None
 
 
+def test_bench_ours_with_a_trace_cache_stores_its_programs_and_loads_them_again(tmp_path):
+  """`--trace-cache DIR` reaches the trainer: the first run stores its four programs there, the
+  second loads them and, on the CPU, reaches the threshold at the same env steps and return."""
+  bench = _experiment_module("bench")
+  logs = []
+  runs = [bench.bench_ours("smoke", 100.0, 600.0, 1, logs.append, "point", target_check=1000.0,
+                           final_eval_envs=16, trace_cache=str(tmp_path / "tc"))
+          for _ in range(2)]
+  stored = sorted(name.split("-")[0] for name in os.listdir(tmp_path / "tc"))
+  assert stored == ["chunk", "evaluate", "init", "warmup"], stored
+  first, second = (r["reached"] for r in runs)
+  assert first is not None and first["env_steps"] == second["env_steps"]
+  assert first["eval_return"] == pytest.approx(second["eval_return"], abs=1e-4)
+  assert runs[0]["measure"].endswith("with `--trace-cache` (a repeated run loads its programs: a "
+                                     "warm compile)")
+
+
 def test_ours_from_run_judges_a_gpu_run_as_its_trainer_did(tmp_path):
   """Two committed GPU runs (their config.json and metrics.csv): seed 81 (fifty-ninth GPU
   session) had a 16-episode row of 6,114.3, checked at once over 256 episodes (5,994.8), and
