@@ -163,7 +163,7 @@ def bench_ours(preset, threshold, time_cap, seeds, log, env_name="ant", steps=No
   from hyperjax.config import make_config
   from hyperjax.ddpg import make_actor_policy
   from hyperjax.runner import run_training, stack_hparams
-  cfg = make_config(preset, env=env_name, steps=steps, final_eval_envs=final_eval_envs or None)
+  cfg = make_config(preset, env=env_name, steps=steps, final_eval_envs=final_eval_envs)
   cache = None
   if trace_cache:
     from hyperjax.tracecache import Cache

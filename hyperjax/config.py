@@ -379,13 +379,21 @@ PRESETS = {
     # 106.7M); the other three, all seed 0, ended at 5,580-5,894: runs of one seed differ on a GPU
     # ("Twenty-first GPU session"). The budget stays until a run of several seeds says how many
     # steps all of them need.
+    # The final evaluation and the target checks over 256 episodes (were the rows' 16 until the
+    # sixty-fourth session): a 16-episode check past 6,000 held 6,000 over 1,024 episodes in two
+    # of four runs, reading +129 high on average, where all nine runs that knew 6,000 within
+    # 120 s by 256 episodes held it (6,034.8-6,245.7); the 256-episode final evaluation minus
+    # the 1,024 averaged -56.5, -1.6 and -30.6 in three sessions' 27 runs. It costs ~0.25 s a
+    # check on an H200 (1.56-1.59 s against 1.31-1.35; BENCHMARKS.md, "Fifty-seventh" to
+    # "Sixtieth GPU session"). `--final-eval-envs 0` gives the earlier runs' 16-episode rule.
     "fast": dict(steps=122_880_000, num_envs=16_384, num_eval_envs=16, episode_length=1000,
                  eval_every=4_096_000, warmup_steps=204_800, buffer_size=8_388_608,
                  batch_size=2048, updates_per_step=16, policy_delay=2, n_step=3,
                  obs_norm=True, layer_norm=True, actor_hidden=(256, 256),
                  critic_hidden=(512, 512), critic_atoms=101, critic_v_min=-1000.0,
                  critic_v_max=1000.0, gamma=0.99, tau=0.05, expl_noise=0.4,
-                 expl_noise_min=0.05, actor_lr=3e-4, critic_lr=3e-4, flat_optimizer=True),
+                 expl_noise_min=0.05, actor_lr=3e-4, critic_lr=3e-4, flat_optimizer=True,
+                 final_eval_envs=256),
 }
 
 
@@ -397,9 +405,10 @@ TRANSFER_OVERRIDES = {
     "paper": dict(steps=1_000_000),
     # The transfer goal runs (BENCHMARKS.md) used scalar critics and gamma 0.97; the pretraining
     # preset's C51 critics and gamma 0.99 are not measured on the target tasks yet.
+    # Its final evaluation stays over the rows' 16 episodes, as in every transfer run so far.
     "fast": dict(steps=1_024_000, num_envs=128, eval_every=128_000, warmup_steps=16_384,
                  buffer_size=1_024_000, batch_size=2048, updates_per_step=4, critic_atoms=0,
-                 gamma=0.97),
+                 gamma=0.97, final_eval_envs=0),
 }
 
 

@@ -28,6 +28,17 @@ def test_paper_preset_is_the_papers_budget_and_plain_ddpg():
   assert make_config("paper", method="hlp", **TRANSFER_OVERRIDES["paper"]).steps == 1_000_000
 
 
+def test_fast_preset_judges_a_target_by_256_episodes_and_its_transfer_by_the_rows():
+  """`fast` pretraining: final evaluation and target checks over 256 episodes (a 16-episode row
+  past 6,000 read high on the GPU), `--final-eval-envs 0` restoring the rows' rule; its transfer
+  keeps the rows' 16 episodes, as every transfer run so far; the CPU presets, too."""
+  assert make_config("fast").final_eval_envs == 256
+  assert make_config("fast", final_eval_envs=0).final_eval_envs == 0
+  tr = make_config("fast", method="hlp", direction="+x", **TRANSFER_OVERRIDES["fast"])
+  assert tr.final_eval_envs == 0 and tr.num_eval_envs == 16
+  assert [make_config(p).final_eval_envs for p in ("smoke", "cpu", "paper")] == [0, 0, 0]
+
+
 def test_unknown_preset_and_option_are_one_line_errors():
   with pytest.raises(ValueError, match=r"^unknown preset 'fastest': expected one of smoke, cpu, paper, fast$"):
     make_config("fastest")
