@@ -128,8 +128,9 @@ def final_reached(curve, threshold):
 
 
 def measure_text(target_check, final_eval_envs, num_eval_envs, trace_cache=False, stop=True):
-  """How our time to threshold was known, for the table's note: the trainer's own stop, or
-  (``stop`` False: a finished run without --target-return) the rule applied to its rows."""
+  """How our time to threshold was known, for the table's note: the trainer's own stop, or the
+  rule applied to a finished run's rows (``stop`` False: a run without --target-return; None: a
+  run whose config.json predates its record of the stopping options)."""
   flags = " ".join(([f"--target-check {target_check:g}"] if target_check is not None else [])
                    + ([f"--final-eval-envs {final_eval_envs}"] if final_eval_envs else []))
   row = f"row ({num_eval_envs} episodes, of params one eval episode old)"
@@ -145,6 +146,9 @@ def measure_text(target_check, final_eval_envs, num_eval_envs, trace_cache=False
                                            "the run"))
   cache = ("; with `--trace-cache` (a repeated run loads its programs: a warm compile)"
            if trace_cache else "")
+  if stop is None:
+    return (f"read from a finished run (its config.json records no stopping options)"
+            + (f" (`{flags}`)" if flags else "") + f": {how}{cache}")
   if not stop:
     return (f"read from a finished run without `--target-return`"
             + (f" (`{flags}`)" if flags else "") + f": {how}{cache}")
@@ -221,7 +225,8 @@ def ours_from_run(run_dir, threshold, log):
              final_eval_envs=final_envs, target_check=stopping.get("target_check"),
              measure=measure_text(stopping.get("target_check"), final_envs,
                                   int((meta.get("config") or {}).get("num_eval_envs") or 16),
-                                  stop=stopping.get("target_return") is not None))
+                                  stop=(stopping.get("target_return") is not None
+                                        if "stopping" in meta else None)))
   log(f"hyperjax run {run_dir}: reached {reached}; last eval {curve[-1] if curve else None}")
   return out
 

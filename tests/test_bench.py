@@ -176,6 +176,13 @@ def test_ours_from_run_judges_a_gpu_run_as_its_trainer_did(tmp_path):
   by_rows = bench.ours_from_run(str(tmp_path / "pre-s81"), 6000.0, lambda s: None)
   assert by_rows["reached"]["eval_return"] == pytest.approx(6114.27)
   assert by_rows["reached"]["env_steps"] < s81["curve"][-1][0]
+  assert s81["measure"].startswith("the trainer's own stop (`--target-return --target-check 1000 "
+                                   "--final-eval-envs 256`)")
+  del config["stopping"]   # a run from before config.json recorded them
+  (tmp_path / "pre-s81" / "config.json").write_text(json.dumps(config))
+  assert bench.ours_from_run(str(tmp_path / "pre-s81"), 6000.0, lambda s: None)[
+      "measure"].startswith("read from a finished run (its config.json records no stopping "
+                            "options): the first row (16 episodes")
 
 
 def test_bench_wall_clock_table_gives_each_trainer_its_return_known_by_then(bench):
