@@ -37,6 +37,18 @@ def paired_interval(diffs):
   return f"{d:+,.1f} [95% t {lo:+,.1f}, {hi:+,.1f}]"
 
 
+def run_log(here, call, seed):
+  """The console log of pretraining run ``seed`` of call ``call``: docs/<session>/call<call>-pre-
+  s<seed>.log."""
+  with open(os.path.join(here, f"call{call}-pre-s{seed}.log")) as f:
+    return f.read()
+
+
+def final_return(log):
+  """A pretraining log's final eval return."""
+  return float(re.search(r"final eval return ([\d.]+)", log).group(1))
+
+
 def chunk_evals(log):
   """A pretraining log's chunk evaluations in order: [(eval return, "at" env steps as printed)]."""
   return [(float(v), at) for at, v in re.findall(r"eval return \(at ([\d.]+[kM])\) ([\d.]+)", log)]
@@ -107,7 +119,7 @@ def check_runs(here, calls, pairs=None):
   to."""
   within, loaded_within, loaded_runs, gaps, diffs = [], 0, 0, [], []
   for seed, call in calls.items():
-    log = open(os.path.join(here, f"call{call}-pre-s{seed}.log")).read()
+    log = run_log(here, call, seed)
     print(pretrain_line(log, seed))
     print("  chunks' eval return first above " + first_above(log))
     rows = dict((at, v) for v, at in chunk_evals(log))
@@ -249,6 +261,21 @@ def anchored_ten_seeds(folder, calls, directions, unanchored):
             + (" separates" if lo > 0 or hi < 0 else ""))
   print()
   return now
+
+
+def print_check_rows(here, calls, checked):
+  """``check_runs``'s rows, then the checks minus the rows scoring the same params (checks over
+  ``checked`` episodes) and the runs that passed 6,000 during training, as the fifty-ninth and
+  later sessions' scripts print them. Returns ``check_runs``'s outputs but the differences."""
+  within, loaded_within, loaded_runs, gaps, diffs = check_runs(here, calls)
+  if diffs:
+    print(f"a {checked}-episode check minus the 16-episode row scoring the same params, "
+          f"{len(diffs)} pairs: {paired_interval(diffs)}; {sum(d > 0 for d in diffs)} above")
+  passed = [s for s, c in calls.items()
+            if "; 6,000 reached;" in pretrain_line(run_log(here, c, s), s)]
+  print(f"{len(passed)} of {len(calls)} passed 6,000 during training (seeds "
+        + ", ".join(map(str, passed)) + ")")
+  return within, loaded_within, loaded_runs, gaps
 
 
 def print_tally(within, loaded_within, loaded_runs, gaps, runs, earlier):

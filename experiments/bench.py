@@ -98,12 +98,11 @@ class _Reached(Exception):
 
 
 class _ThresholdWatch:
-  """A metrics 'writer' that remembers when the mean eval return first reached the threshold.
-  ``rows_count``: whether a chunk's row may reach it (False under the trainer's rule with
-  final_eval_envs, where only an evaluation over those episodes does: see ``final_reached``)."""
+  """A metrics 'writer' that remembers when the mean eval return first reached the threshold
+  (any row: under the trainer's rule with final_eval_envs see ``final_reached``)."""
 
-  def __init__(self, threshold, t0, stop=True, rows_count=True):
-    self.threshold, self.t0, self.stop, self.rows_count = threshold, t0, stop, rows_count
+  def __init__(self, threshold, t0, stop=True):
+    self.threshold, self.t0, self.stop = threshold, t0, stop
     self.reached = None
     self.curve = []
 
@@ -111,7 +110,7 @@ class _ThresholdWatch:
     steps = rows[0]["env_steps"]
     ret = float(np.mean([r["eval_return"] for r in rows]))
     self.curve.append((steps, ret, time.perf_counter() - self.t0))
-    if self.reached is None and self.rows_count and ret >= self.threshold:
+    if self.reached is None and ret >= self.threshold:
       self.reached = dict(env_steps=steps, wall_s=time.perf_counter() - self.t0, eval_return=ret)
       if self.stop:
         raise _Reached()
@@ -178,12 +177,13 @@ def bench_ours(preset, threshold, time_cap, seeds, log, env_name="ant", steps=No
   keys = jnp.stack([jax.random.PRNGKey(s) for s in range(seeds)])
   labels = [dict(method="pretrain", direction="any", seed=s) for s in range(seeds)]
   t0 = time.perf_counter()
-  watch = _ThresholdWatch(threshold, t0, stop=False, rows_count=not cfg.final_eval_envs)
+  watch = _ThresholdWatch(threshold, t0, stop=False)
   # The trainer's own stop (--target-return): after the chunk that reached it (or the check
   # that did), then its final evaluation, whose row the watch also records.
   result = run_training(cfg, env, policy, keys, stack_hparams([cfg.hparams()] * seeds), {},
                         labels, writer=watch, quiet=True, time_limit_s=time_cap,
                         target_return=threshold, target_check=target_check, trace_cache=cache)
+  # With final_eval_envs only an evaluation over those episodes counts: the run's last row.
   reached = final_reached(watch.curve, threshold) if cfg.final_eval_envs else watch.reached
   out = dict(trainer="hyperjax DDPG (twin critics)", preset=preset, seeds=seeds,
              threshold=threshold, reached=reached, curve=watch.curve,

@@ -120,15 +120,15 @@ def test_bench_ours_is_the_trainers_own_stop_by_its_256_episode_evaluation(bench
           "1000 --final-eval-envs 256`): after a row (10 episodes") in table
 
 
-def test_threshold_watch_takes_rows_only_where_they_count():
-  """A row at or above the threshold reaches it only where rows count; under the trainer's rule
-  with final_eval_envs only the last entry (the final evaluation) does, and only at or above."""
+def test_threshold_watch_takes_any_row_and_final_reached_only_the_last():
+  """A row whose mean is at or above the threshold reaches it for the watch; under the trainer's
+  rule with final_eval_envs only the last entry (the final evaluation) does, and only at or
+  above."""
   bench = _experiment_module("bench")
   rows = [dict(env_steps=10, eval_return=120.0), dict(env_steps=10, eval_return=90.0)]
-  for rows_count, reached in ((True, 10), (False, None)):
-    watch = bench._ThresholdWatch(100.0, 0.0, stop=False, rows_count=rows_count)
-    watch.write(rows)   # mean 105
-    assert (watch.reached or {}).get("env_steps") == reached
+  watch = bench._ThresholdWatch(100.0, 0.0, stop=False)
+  watch.write(rows)   # mean 105
+  assert watch.reached["env_steps"] == 10 and watch.reached["eval_return"] == 105.0
   curve = [(10, 105.0, 1.0), (20, 99.5, 2.0)]
   assert bench.final_reached(curve, 100.0) is None   # a row passed; the final evaluation did not
   assert bench.final_reached(curve, 99.5) == dict(env_steps=20, wall_s=2.0, eval_return=99.5)

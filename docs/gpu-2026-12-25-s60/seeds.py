@@ -8,17 +8,14 @@ here: `python docs/gpu-2026-12-25-s60/seeds.py` prints
 then the tallies: how many knew 6,000 within 120 s, and the sessions' totals. The margin's replay
 is docs/gpu-2026-12-25-s59/margins.py's (`python docs/gpu-2026-12-25-s59/margins.py
 gpu-2026-12-25-s60 --margins 2000,1500,1000,800,500`)."""
-import contextlib
 import functools
-import io
 import os
-import re
 import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, os.pardir, os.pardir))
-from docs.sessions import (check_runs, evaluated, paired_interval, pretrain_line,  # noqa: E402
-                           print_tally)
+from docs.sessions import (evaluated, final_return, paired_interval,  # noqa: E402
+                           print_check_rows, print_tally, run_log)
 
 CALLS = {83: 1, 84: 1, 85: 2, 86: 2, 87: 2, 88: 3, 89: 3}
 # single-seed runs of the preset before this session, and those within 120 s
@@ -28,24 +25,11 @@ CHECKED = 256   # --final-eval-envs
 policies = functools.partial(evaluated, HERE)
 
 
-def log_of(seed):
-  with open(os.path.join(HERE, f"call{CALLS[seed]}-pre-s{seed}.log")) as f:
-    return f.read()
-
-
 def final_of(seed):
-  return float(re.search(r"final eval return ([\d.]+)", log_of(seed)).group(1))
+  return final_return(run_log(HERE, CALLS[seed], seed))
 
 
-with contextlib.redirect_stdout(io.StringIO()) as rows_text:
-  within, loaded_within, loaded_runs, gaps, diffs = check_runs(HERE, CALLS)
-print(rows_text.getvalue(), end="")
-if diffs:
-  print(f"a {CHECKED}-episode check minus the 16-episode row scoring the same params, "
-        f"{len(diffs)} pairs: {paired_interval(diffs)}; {sum(d > 0 for d in diffs)} above")
-passed = [s for s in CALLS if "; 6,000 reached;" in pretrain_line(log_of(s), s)]
-print(f"{len(passed)} of {len(CALLS)} passed 6,000 during training (seeds "
-      + ", ".join(map(str, passed)) + ")")
+within, loaded_within, loaded_runs, gaps = print_check_rows(HERE, CALLS, CHECKED)
 
 scored = {p["seed"]: p for name in EVALUATE for p in policies(name)}
 print()
